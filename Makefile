@@ -1,0 +1,33 @@
+# Two commands do all the set-up on a fresh machine:
+#   make train   -- create .venv, install, start the default training run
+#   make test    -- create .venv, install, run the whole test suite
+VENV   ?= .venv
+PYTHON ?= python3
+PY      = $(VENV)/bin/python
+STAMP   = $(VENV)/.installed
+
+.PHONY: install train test bench clean system-deps
+
+system-deps:
+	@bash scripts/install_system_deps.sh
+
+$(STAMP): pyproject.toml requirements.lock
+	@$(MAKE) --no-print-directory system-deps
+	$(PYTHON) -m venv $(VENV)
+	$(PY) -m pip install --quiet --upgrade pip
+	$(PY) -m pip install --quiet -c requirements.lock -e '.[test]'
+	touch $(STAMP)
+
+install: $(STAMP)
+
+train: install
+	$(VENV)/bin/wildwalk train $(ARGS)
+
+test: install
+	$(PY) -m pytest $(ARGS)
+
+bench: install
+	$(VENV)/bin/wildwalk bench $(ARGS)
+
+clean:
+	rm -rf $(VENV) *.egg-info
