@@ -14,6 +14,9 @@ from wildwalk.errors import WildwalkError
 # name -> (module, one-line help). Keep in the order a new user meets them.
 COMMANDS: dict[str, tuple[str, str]] = {
     "show": ("wildwalk.commands.show", "picture of the court from above beside the robot's camera view"),
+    "train": ("wildwalk.commands.train", "learn to walk on one machine (actors, replay and learner in one process)"),
+    "eval": ("wildwalk.commands.eval", "evaluate a run's latest policy (mean action) and print its metrics"),
+    "plot": ("wildwalk.commands.plot", "learning curves of a run as PNG files (vs env steps and experiment time)"),
 }
 
 

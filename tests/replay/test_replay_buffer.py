@@ -1,0 +1,105 @@
+"""Replay sampling against a brute-force reference: n-step returns, episode boundaries, termination vs truncation."""
+
+import numpy as np
+import pytest
+
+from wildwalk.replay import ReplayBuffer
+from wildwalk.types import Episode
+
+
+def make_episode(rng, length, terminated, ep_index, action_dim=2):
+    """An episode whose observation o_t = (ep_index, t) tells exactly where a sample came from."""
+    obs = np.stack([np.full(length + 1, ep_index), np.arange(length + 1)], axis=1).astype(np.float32)
+    discounts = np.ones(length, np.float32)
+    if terminated:
+        discounts[-1] = 0.0
+    return Episode(
+        observations={"proprio": obs, "img": np.arange(length + 1, dtype=np.uint8)[:, None, None] + np.zeros((1, 2, 2), np.uint8)},
+        actions=rng.uniform(-1, 1, (length, action_dim)).astype(np.float32),
+        rewards=rng.normal(size=length).astype(np.float32),
+        discounts=discounts,
+        info={"episode_id": str(ep_index)},
+    )
+
+
+def reference(episode, t, n, gamma):
+    """The Batch docstring, literally: Σ_{i<k} γ^i r_{t+i}, γ^k Π d, o_{t+k}."""
+    k = min(n, len(episode) - t)
+    reward = sum(gamma**i * float(episode.rewards[t + i]) for i in range(k))
+    discount = gamma**k * float(np.prod(episode.discounts[t : t + k]))
+    return reward, discount, k
+
+
+@pytest.mark.parametrize("n_step", [1, 3, 5])
+def test_samples_match_brute_force_reference(n_step):
+    rng = np.random.default_rng(0)
+    gamma = 0.9
+    episodes = [make_episode(rng, length, term, i) for i, (length, term) in
+                enumerate([(1, True), (7, False), (3, True), (12, True), (2, False), (9, False)])]
+    buf = ReplayBuffer(capacity_steps=1000, n_step=n_step, discount=gamma, seed=1)
+    for e in episodes:
+        buf.insert(e)
+    assert buf.num_steps == sum(len(e) for e in episodes)
+    batch = buf.sample(4000)
+    seen = set()
+    for b in range(4000):
+        ep_index, t = batch.observation["proprio"][b].astype(int)
+        e = episodes[ep_index]
+        reward, discount, k = reference(e, t, n_step, gamma)
+        np.testing.assert_allclose(batch.reward[b], reward, rtol=1e-5, atol=1e-6)
+        np.testing.assert_allclose(batch.discount[b], discount, rtol=1e-6, atol=1e-7)
+        # next observation is in the same episode, exactly k steps on: never across a boundary
+        assert tuple(batch.next_observation["proprio"][b].astype(int)) == (ep_index, t + k)
+        assert int(batch.next_observation["img"][b, 0, 0]) == t + k
+        np.testing.assert_array_equal(batch.action[b], e.actions[t])
+        seen.add((ep_index, t))
+    # uniform over all transitions: with 4000 draws over 34 transitions, every one appears
+    assert seen == {(i, t) for i, e in enumerate(episodes) for t in range(len(e))}
+
+
+def test_termination_zeroes_bootstrap_but_truncation_does_not():
+    rng = np.random.default_rng(0)
+    buf = ReplayBuffer(capacity_steps=100, n_step=5, discount=0.99, seed=0)
+    buf.insert(make_episode(rng, 3, terminated=True, ep_index=0))
+    buf.insert(make_episode(rng, 3, terminated=False, ep_index=1))
+    batch = buf.sample(500)
+    ep = batch.observation["proprio"][:, 0].astype(int)
+    assert np.all(batch.discount[ep == 0] == 0.0)  # every window of the terminated episode reaches its end
+    np.testing.assert_allclose(batch.discount[ep == 1], 0.99 ** (3 - batch.observation["proprio"][ep == 1, 1]), rtol=1e-6)
+
+
+def test_fifo_eviction_by_whole_episodes_and_ring_wraparound():
+    rng = np.random.default_rng(0)
+    buf = ReplayBuffer(capacity_steps=20, n_step=2, discount=0.5, seed=0)
+    episodes = [make_episode(rng, 5, i % 2 == 0, i) for i in range(10)]  # each uses 6 slots
+    for e in episodes:
+        buf.insert(e)
+        batch = buf.sample(300)
+        ep_ids = set(batch.observation["proprio"][:, 0].astype(int))
+        newest = int(e.info["episode_id"])
+        assert ep_ids <= {newest - 2, newest - 1, newest}  # at most 3 episodes (18 slots) fit in 20
+        for b in range(0, 300, 7):
+            i, t = batch.observation["proprio"][b].astype(int)
+            r, d, k = reference(episodes[i], t, 2, 0.5)
+            np.testing.assert_allclose(batch.reward[b], r, rtol=1e-5, atol=1e-6)
+            assert tuple(batch.next_observation["proprio"][b].astype(int)) == (i, t + k)
+    assert buf.num_steps == 15 and buf.total_steps_inserted == 50
+
+
+def test_sampling_throughput_thousands_per_second():
+    import time
+
+    rng = np.random.default_rng(0)
+    buf = ReplayBuffer(capacity_steps=50_000, n_step=5, discount=0.99, seed=0)
+    for i in range(100):
+        buf.insert(make_episode(rng, 200, i % 3 == 0, i))
+    start = time.perf_counter()
+    for _ in range(100):
+        buf.sample(32)
+    rate = 100 * 32 / (time.perf_counter() - start)
+    assert rate > 5_000, f"only {rate:.0f} samples/s"
+
+
+def test_empty_buffer_refuses_to_sample():
+    with pytest.raises(ValueError):
+        ReplayBuffer(capacity_steps=10).sample(1)

@@ -1,0 +1,59 @@
+"""Action scaling, the exponential filter's arithmetic, and the safe ranges never being exceeded."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from wildwalk.robot.joint_limits import JOINT_LOWER, JOINT_UPPER, WALK_READY
+from wildwalk.task.actions import ActionScaler, ExponentialFilter, SafeActionPipeline
+from wildwalk.task.config import TaskConfig
+
+
+def test_scaler_maps_zero_to_walk_ready_and_ends_to_limits():
+    s = ActionScaler(JOINT_LOWER, JOINT_UPPER, WALK_READY)
+    assert np.allclose(s(np.zeros(20)), WALK_READY)
+    assert np.allclose(s(np.ones(20)), JOINT_UPPER)
+    assert np.allclose(s(-np.ones(20)), JOINT_LOWER)
+    a = np.random.default_rng(0).uniform(-1, 1, 20)
+    assert np.allclose(s.inverse(s(a)), a)
+
+
+def test_filter_arithmetic():
+    f = ExponentialFilter(0.64, 2)
+    f.reset(np.array([0.0, 1.0]))
+    assert np.allclose(f(np.array([1.0, 1.0])), [0.36, 1.0])
+    assert np.allclose(f(np.array([1.0, 1.0])), [0.36 + 0.64 * 0.36, 1.0])
+    # A step input reaches 1 − α^n after n steps.
+    f.reset(np.zeros(1))
+    for _ in range(5):
+        out = f(np.ones(1))
+    assert out[0] == pytest.approx(1 - 0.64**5)
+
+
+def test_default_filter_matches_the_40hz_time_constant():
+    """0.8 at 40 Hz and our coefficient at 20 Hz must have the same time constant (same smoothing in seconds)."""
+    alpha = TaskConfig().action_filter
+    tau_40 = -0.025 / np.log(0.8)
+    tau_20 = -0.05 / np.log(alpha)
+    assert tau_20 == pytest.approx(tau_40, rel=0.01)
+
+
+def test_commands_never_leave_the_safe_ranges():
+    rng = np.random.default_rng(1)
+    pipe = SafeActionPipeline(JOINT_LOWER, JOINT_UPPER, WALK_READY, 0.64)
+    # Start the filter far outside the ranges, as after a get-up motion (arms at ±2 rad, knees folded).
+    pipe.reset(np.where(rng.random(20) < 0.5, JOINT_LOWER - 1.5, JOINT_UPPER + 1.5))
+    for _ in range(500):
+        a = rng.choice([-5.0, -1.0, 1.0, 5.0], size=20) * rng.random(20) * 2
+        u = pipe(a)
+        assert np.all(u >= JOINT_LOWER) and np.all(u <= JOINT_UPPER)
+
+
+def test_nan_action_is_rejected():
+    pipe = SafeActionPipeline(JOINT_LOWER, JOINT_UPPER, WALK_READY, 0.64)
+    pipe.reset(WALK_READY)
+    a = np.zeros(20)
+    a[3] = np.nan
+    with pytest.raises(ValueError, match="NaN"):
+        pipe(a)

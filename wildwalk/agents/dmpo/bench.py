@@ -1,0 +1,111 @@
+"""Learner and actor speed: SGD steps/s (blind and vision networks) and batch-1 inference latency.
+
+``wildwalk bench`` calls ``run_all()``; each function also runs alone. The observation specs are the OP3 agents':
+262 proprioceptive numbers (Table 1 with the 5-step histories) and, for vision, two stacked 64x64 RGB frames;
+20 actions. Batches are random data — speed does not depend on the values.
+"""
+
+from __future__ import annotations
+
+import time
+
+import gymnasium
+import numpy as np
+
+from wildwalk.agents.dmpo.agent import DMPOAgent
+from wildwalk.agents.dmpo.config import DMPOConfig
+from wildwalk.types import Batch
+
+PROPRIO_DIM, ACTION_DIM, IMAGE_SHAPE = 262, 20, (64, 64, 6)
+
+
+def observation_space(kind: str) -> gymnasium.spaces.Dict:
+    spaces = {"proprio": gymnasium.spaces.Box(-np.inf, np.inf, (PROPRIO_DIM,), np.float32)}
+    if kind == "vision":
+        spaces["pixels"] = gymnasium.spaces.Box(0, 255, IMAGE_SHAPE, np.uint8)
+    elif kind != "blind":
+        raise ValueError(f"kind must be 'blind' or 'vision', got {kind!r}")
+    return gymnasium.spaces.Dict(spaces)
+
+
+ACTION_SPACE = gymnasium.spaces.Box(-1.0, 1.0, (ACTION_DIM,), np.float32)
+
+
+def random_batch(space: gymnasium.spaces.Dict, batch_size: int, rng: np.random.Generator) -> Batch:
+    def obs():
+        return {k: (rng.integers(0, 256, (batch_size, *s.shape), dtype=np.uint8) if s.dtype == np.uint8
+                    else rng.standard_normal((batch_size, *s.shape), dtype=np.float32))
+                for k, s in space.spaces.items()}
+
+    return Batch(obs(), rng.uniform(-1, 1, (batch_size, ACTION_DIM)).astype(np.float32),
+                 rng.standard_normal(batch_size).astype(np.float32),
+                 np.full(batch_size, 0.99**5, np.float32), obs())
+
+
+def learner_sgd_per_s(kind: str, batch_size: int = 32, seconds: float = 10.0, config: DMPOConfig | None = None,
+                      min_steps: int = 5) -> dict:
+    """Median SGD steps/s over 1-second windows after compilation (and 2 warm-up steps)."""
+    config = (config or DMPOConfig()).replace(batch_size=batch_size)
+    space = observation_space(kind)
+    agent = DMPOAgent(config, space, ACTION_SPACE, seed=0)
+    rng = np.random.default_rng(0)
+    batches = [random_batch(space, batch_size, rng) for _ in range(4)]
+    t0 = time.perf_counter()
+    agent.learner.step(batches[0])
+    compile_s = time.perf_counter() - t0
+    agent.learner.step(batches[1])
+    rates, steps, start = [], 0, time.perf_counter()
+    window_start, window_steps = start, 0
+    while time.perf_counter() - start < seconds or steps < min_steps:
+        agent.learner.step(batches[steps % len(batches)])
+        steps += 1
+        window_steps += 1
+        now = time.perf_counter()
+        if now - window_start >= 1.0:
+            rates.append(window_steps / (now - window_start))
+            window_start, window_steps = now, 0
+    if not rates:
+        rates.append(steps / (time.perf_counter() - start))
+    return {"kind": kind, "batch_size": batch_size, "sgd_per_s": float(np.median(rates)), "steps": steps,
+            "compile_s": compile_s}
+
+
+def inference_latency_ms(kind: str = "vision", n: int = 1000, config: DMPOConfig | None = None) -> dict:
+    """Batch-1 ``policy.act`` latency (sampling, host noise, device copy and back), p50 / p99 over ``n`` calls."""
+    space = observation_space(kind)
+    agent = DMPOAgent(config or DMPOConfig(), space, ACTION_SPACE, seed=0)
+    policy = agent.make_policy()
+    rng = np.random.default_rng(0)
+    obs = {k: v[0] for k, v in random_batch(space, 1, rng).observation.items()}
+    for _ in range(20):
+        policy.act(obs, rng, deterministic=False)
+    times = []
+    for _ in range(n):
+        t = time.perf_counter()
+        policy.act(obs, rng, deterministic=False)
+        times.append((time.perf_counter() - t) * 1e3)
+    return {"kind": kind, "p50_ms": float(np.percentile(times, 50)), "p99_ms": float(np.percentile(times, 99))}
+
+
+def run_all(seconds: float = 10.0) -> dict:
+    """The figures `wildwalk bench` reports for the learner and the actor (default batch)."""
+    batch = DMPOConfig().batch_size
+    latency = inference_latency_ms("vision")
+    return {
+        "learner_sgd_per_s_blind": learner_sgd_per_s("blind", batch, seconds)["sgd_per_s"],
+        "learner_sgd_per_s_vision": learner_sgd_per_s("vision", batch, seconds)["sgd_per_s"],
+        "learner_batch_size": batch,
+        "inference_ms_p50": latency["p50_ms"],
+        "inference_ms_p99": latency["p99_ms"],
+    }
+
+
+if __name__ == "__main__":
+    import json
+    import sys
+
+    seconds = float(sys.argv[1]) if len(sys.argv) > 1 else 10.0
+    for kind in ("blind", "vision"):
+        for b in (32, 256):
+            print(json.dumps(learner_sgd_per_s(kind, b, seconds)), flush=True)
+    print(json.dumps(inference_latency_ms("vision")), flush=True)

@@ -1,0 +1,93 @@
+"""Every DMPO hyperparameter in one frozen dataclass.
+
+Defaults are the settings DeepMind used for DMPO on the OP3 (NeRF2Real Table VI, the same DMPO code as the paper
+this project implements; see ``shared/op3_facts.md``). Network sizes are not given there; ours follow Acme's
+DMPO defaults for the MLPs and IMPALA's ResNet for the image encoder.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+from wildwalk.errors import ConfigError
+
+
+@dataclasses.dataclass(frozen=True)
+class DMPOConfig:
+    # --- optimisation -------------------------------------------------------------------------------------------
+    policy_learning_rate: float = 1e-4
+    critic_learning_rate: float = 1e-4  # also trains the image encoder (the policy never does)
+    dual_learning_rate: float = 1e-2  # temperature and Lagrange multipliers
+    max_grad_norm: float = 40.0  # per optimiser (policy, critic, duals)
+    batch_size: int = 32
+    target_policy_update_period: int = 25  # learner steps between hard copies online -> target
+    target_critic_update_period: int = 100  # the target critic includes the target image encoder
+
+    # --- returns (replay computes n-step sums from these; the learner only sees reward and discount) ------------
+    n_step: int = 5
+    discount: float = 0.99
+
+    # --- MPO policy improvement -----------------------------------------------------------------------------------
+    num_samples: int = 20  # actions sampled from the target policy per state
+    epsilon: float = 0.1  # KL bound of the non-parametric E-step distribution
+    epsilon_mean: float = 0.0025  # per-dimension KL bound on the mean (M-step)
+    epsilon_stddev: float = 1e-6  # per-dimension KL bound on the standard deviation (M-step)
+    action_penalization: bool = True  # MO-MPO-style second objective: stay inside [-1, 1]
+    epsilon_penalty: float = 0.001  # KL bound of the action-penalty objective
+    init_temperature: float = 10.0  # also for the action-penalty temperature
+    init_alpha_mean: float = 10.0
+    init_alpha_stddev: float = 1000.0
+    min_dual_param: float = -18.0  # duals are softplus(x) + 1e-8 with x floored here: they never collapse to 0
+
+    # --- distributional critic ------------------------------------------------------------------------------------
+    num_atoms: int = 51
+    v_min: float = -150.0
+    v_max: float = 150.0
+
+    # --- networks -------------------------------------------------------------------------------------------------
+    encoder_channels: tuple[int, ...] = (16, 32, 32)  # one IMPALA block per entry (conv, max-pool /2, 2 res blocks)
+    encoder_res_blocks: int = 2
+    encoder_embedding: int = 256
+    # What the encoder does to the image first: "space_to_depth" (lossless 2x2 patches -> channels, 64x64x6 ->
+    # 32x32x24; about 4x fewer conv FLOPs), "avg_pool" (lossy, cheapest) or "none" (full resolution, slowest).
+    encoder_stem: str = "space_to_depth"
+    encoder_stem_factor: int = 2
+    policy_hidden: tuple[int, ...] = (256, 256, 256)
+    critic_hidden: tuple[int, ...] = (512, 512, 256)
+    init_policy_std: float = 0.5  # the policy's standard deviation at initialisation (zero pre-activation)
+    min_policy_std: float = 1e-6
+
+    def __post_init__(self) -> None:
+        for name in ("encoder_channels", "policy_hidden", "critic_hidden"):  # lists from JSON -> tuples
+            if isinstance(getattr(self, name), list):
+                object.__setattr__(self, name, tuple(getattr(self, name)))
+        positive = (
+            "policy_learning_rate critic_learning_rate dual_learning_rate max_grad_norm batch_size "
+            "target_policy_update_period target_critic_update_period n_step num_samples epsilon epsilon_mean "
+            "epsilon_stddev epsilon_penalty init_temperature init_alpha_mean init_alpha_stddev encoder_res_blocks "
+            "encoder_embedding encoder_stem_factor init_policy_std min_policy_std"
+        ).split()
+        for name in positive:
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
+                raise ConfigError(name, value, "a finite number > 0")
+        for name in ("batch_size", "target_policy_update_period", "target_critic_update_period", "n_step",
+                     "num_samples", "encoder_res_blocks", "encoder_embedding", "encoder_stem_factor"):
+            if not isinstance(getattr(self, name), int):
+                raise ConfigError(name, getattr(self, name), "a positive integer")
+        if not 0.0 < self.discount <= 1.0:
+            raise ConfigError("discount", self.discount, "a number in (0, 1]")
+        if not isinstance(self.num_atoms, int) or self.num_atoms < 2:
+            raise ConfigError("num_atoms", self.num_atoms, "an integer >= 2")
+        if not self.v_min < self.v_max:
+            raise ConfigError("v_max", self.v_max, f"a number greater than v_min={self.v_min}")
+        for name in ("encoder_channels", "policy_hidden", "critic_hidden"):
+            value = getattr(self, name)
+            if not value or not all(isinstance(v, int) and v > 0 for v in value):
+                raise ConfigError(name, value, "a non-empty tuple of positive integers")
+        if self.encoder_stem not in ("space_to_depth", "avg_pool", "none"):
+            raise ConfigError("encoder_stem", self.encoder_stem, "'space_to_depth', 'avg_pool' or 'none'")
+
+    def replace(self, **changes) -> "DMPOConfig":
+        return dataclasses.replace(self, **changes)

@@ -1,0 +1,274 @@
+"""The DMPO learner: one jit-compiled pure function ``sgd_step(state, batch) -> (state, metrics)`` and a thin
+stateful wrapper (``DMPOLearner``) that owns the current state, its version and checkpoints.
+
+One step, top to bottom (see ``dmpo_losses``):
+  1. At the bootstrap states o' = o_{t+k}: sample N actions from the target policy; score them with the target
+     critic (its distribution for the critic target, its mean for the E-step).
+  2. Critic: cross-entropy to the projected n-step target, the bootstrap a mixture over the N sampled actions.
+     Its gradient also trains the image encoder; nothing else does.
+  3. Policy (MPO) at o': E-step weights from the temperature dual (plus the action-penalty objective), then the
+     decoupled weighted-maximum-likelihood M-step with per-dimension KL constraints. The policy sees the online
+     encoder's embedding through stop_gradient — the same embedding the actors compute.
+  4. Adam with gradient-norm clipping per optimiser (policy, critic+encoder, duals); duals floored; hard target
+     copies every ``target_policy_update_period`` / ``target_critic_update_period`` applied steps.
+  5. A non-finite loss or gradient leaves every parameter and optimiser state as it was and counts a skip.
+
+Using o' for the policy step, as Acme's TF DMPO does, lets one set of target-policy samples and one target-critic
+evaluation serve both the critic bootstrap and the E-step.
+"""
+
+from __future__ import annotations
+
+import functools
+from typing import Any, NamedTuple
+
+import flax.serialization
+import jax
+import jax.numpy as jnp
+import numpy as np
+import optax
+
+from wildwalk.agents.dmpo import losses as L
+from wildwalk.agents.dmpo.config import DMPOConfig
+from wildwalk.agents.dmpo.networks import DMPONetworks
+from wildwalk.types import Batch
+
+
+class TrainState(NamedTuple):
+    params: dict  # {"encoder", "policy", "critic"}
+    target_params: dict  # same structure; the target critic includes the target encoder
+    duals: dict  # raw (pre-softplus) dual variables
+    opt_state: dict  # {"policy", "critic", "dual"}
+    steps: jax.Array  # applied updates (int32)
+    skipped: jax.Array  # updates skipped because of a non-finite loss or gradient (int32)
+    key: jax.Array
+
+
+def make_optimisers(config: DMPOConfig) -> dict[str, optax.GradientTransformation]:
+    def adam(lr):
+        return optax.chain(optax.clip_by_global_norm(config.max_grad_norm), optax.adam(lr))
+
+    return {
+        "policy": adam(config.policy_learning_rate),
+        "critic": adam(config.critic_learning_rate),  # over {"encoder", "critic"}
+        "dual": adam(config.dual_learning_rate),
+    }
+
+
+def init_duals(config: DMPOConfig, action_dim: int) -> dict:
+    full = lambda value: jnp.full((action_dim,), L.inverse_softplus(value), jnp.float32)  # noqa: E731
+    return {
+        "temperature": jnp.asarray(L.inverse_softplus(config.init_temperature), jnp.float32),
+        "penalty_temperature": jnp.asarray(L.inverse_softplus(config.init_temperature), jnp.float32),
+        "alpha_mean": full(config.init_alpha_mean),  # per action dimension
+        "alpha_std": full(config.init_alpha_stddev),
+    }
+
+
+def init_state(networks: DMPONetworks, config: DMPOConfig, key: jax.Array) -> TrainState:
+    key, k_init = jax.random.split(key)
+    params = networks.init(k_init)
+    duals = init_duals(config, networks.action_dim)
+    opt = make_optimisers(config)
+    opt_state = {
+        "policy": opt["policy"].init(params["policy"]),
+        "critic": opt["critic"].init({"encoder": params["encoder"], "critic": params["critic"]}),
+        "dual": opt["dual"].init(duals),
+    }
+    copy = jax.tree.map(jnp.array, params)
+    zero = jnp.zeros((), jnp.int32)
+    state = TrainState(params, copy, duals, opt_state, zero, zero, key)
+    # Every leaf its own buffer: the jitted step donates the state, and a buffer may be donated only once.
+    return jax.tree.map(lambda x: jnp.array(x, copy=True), state)
+
+
+def dmpo_losses(
+    networks: DMPONetworks,
+    config: DMPOConfig,
+    params: dict,
+    duals: dict,
+    target_params: dict,
+    batch: Batch,
+    key: jax.Array,
+) -> tuple[dict[str, jax.Array], dict[str, jax.Array]]:
+    """All DMPO losses for one batch, as a pure function of (params, duals); differentiate their sum.
+
+    Returns ({"critic", "policy", "dual"} losses, metrics). The "policy" loss reaches only the policy's
+    parameters, "critic" only the encoder's and the critic's, "dual" only the duals.
+    """
+    enc, pol, cri = networks.encoder, networks.policy, networks.critic
+    support = jnp.asarray(networks.support)
+    sg = jax.lax.stop_gradient
+    n = config.num_samples
+
+    # 1. Target side at the bootstrap states o'.
+    policy_features = sg(enc.apply(params["encoder"], batch.next_observation))  # what the actors see, no gradient
+    target_features = enc.apply(target_params["encoder"], batch.next_observation)
+    t_mean, t_std = pol.apply(target_params["policy"], policy_features)
+    actions = t_mean + t_std * jax.random.normal(key, (n, *t_mean.shape))  # (N, B, A)
+    next_logits = cri.apply(target_params["critic"], target_features, actions)  # (N, B, K)
+    next_probs = sg(jax.nn.softmax(next_logits, axis=-1))  # (N, B, K)
+    next_q = jnp.sum(next_probs * support, axis=-1)  # (N, B): target critic mean, scores for the E-step
+
+    # 2. Critic: n-step distributional TD with the bootstrap a mixture over the sampled actions.
+    features = enc.apply(params["encoder"], batch.observation)
+    logits = cri.apply(params["critic"], features, batch.action)
+    critic_loss, _ = L.categorical_critic_loss(logits, batch.reward, batch.discount, next_probs.mean(0), support)
+
+    # 3. Policy: E-step (temperature duals), M-step (decoupled per-dimension KL).
+    temperature = L.softplus_dual(duals["temperature"])
+    weights, temperature_loss = L.temperature_dual_loss(next_q, config.epsilon, temperature)
+    kl_nonparametric = L.nonparametric_kl(weights)
+    penalty_temperature = L.softplus_dual(duals["penalty_temperature"])
+    if config.action_penalization:
+        p_weights, p_loss = L.temperature_dual_loss(L.action_penalty_cost(actions), config.epsilon_penalty,
+                                                    penalty_temperature)
+        weights, temperature_loss = weights + p_weights, temperature_loss + p_loss
+    alpha_mean, alpha_std = L.softplus_dual(duals["alpha_mean"]), L.softplus_dual(duals["alpha_std"])
+    o_mean, o_std = pol.apply(params["policy"], policy_features)
+    m = L.decoupled_mstep_loss(o_mean, o_std, sg(t_mean), sg(t_std), sg(actions), weights, alpha_mean, alpha_std,
+                               config.epsilon_mean, config.epsilon_stddev)
+
+    q = jnp.sum(jax.nn.softmax(logits, axis=-1) * support, axis=-1)
+    metrics = {
+        "critic_loss": critic_loss,
+        "policy_loss": m.policy_loss,
+        "temperature": temperature,
+        "penalty_temperature": penalty_temperature,
+        "alpha_mean": jnp.mean(alpha_mean),
+        "alpha_std": jnp.mean(alpha_std),
+        "kl_mean": jnp.mean(m.kl_mean),
+        "kl_mean_max": jnp.max(m.kl_mean),
+        "kl_mean_bound": jnp.asarray(config.epsilon_mean),
+        "kl_std": jnp.mean(m.kl_std),
+        "kl_std_max": jnp.max(m.kl_std),
+        "kl_std_bound": jnp.asarray(config.epsilon_stddev),
+        "kl_nonparametric": kl_nonparametric,
+        "kl_nonparametric_bound": jnp.asarray(config.epsilon),
+        "policy_std": jnp.mean(o_std),
+        "policy_mean_abs": jnp.mean(jnp.abs(o_mean)),
+        "q_mean": jnp.mean(q),
+        "q_min": jnp.min(q),
+        "q_max": jnp.max(q),
+    }
+    # m.loss holds the weighted ML, the KL penalties (policy gradient only) and the α duals (dual gradient only).
+    return {"critic": critic_loss, "policy": m.loss, "dual": temperature_loss}, metrics
+
+
+def sgd_step(networks: DMPONetworks, config: DMPOConfig, state: TrainState, batch: Batch):
+    """One learner step. Pure: (state, batch) -> (state, metrics). jit it with networks and config bound."""
+    opt = make_optimisers(config)
+    key, k_sample = jax.random.split(state.key)
+
+    def total_loss(params, duals):
+        parts, metrics = dmpo_losses(networks, config, params, duals, state.target_params, batch, k_sample)
+        return parts["critic"] + parts["policy"] + parts["dual"], (parts, metrics)
+
+    (_, (parts, metrics)), (g_params, g_duals) = jax.value_and_grad(total_loss, argnums=(0, 1), has_aux=True)(
+        state.params, state.duals
+    )
+    g_critic = {"encoder": g_params["encoder"], "critic": g_params["critic"]}
+
+    u_policy, s_policy = opt["policy"].update(g_params["policy"], state.opt_state["policy"])
+    u_critic, s_critic = opt["critic"].update(g_critic, state.opt_state["critic"])
+    u_dual, s_dual = opt["dual"].update(g_duals, state.opt_state["dual"])
+    critic_part = optax.apply_updates({"encoder": state.params["encoder"], "critic": state.params["critic"]}, u_critic)
+    params = {"policy": optax.apply_updates(state.params["policy"], u_policy), **critic_part}
+    duals = jax.tree.map(lambda x: jnp.maximum(x, config.min_dual_param), optax.apply_updates(state.duals, u_dual))
+
+    steps = state.steps + 1
+    copy_policy = steps % config.target_policy_update_period == 0
+    copy_critic = steps % config.target_critic_update_period == 0
+    pick = lambda cond, new, old: jax.tree.map(lambda a, b: jnp.where(cond, a, b), new, old)  # noqa: E731
+    target_params = {
+        "policy": pick(copy_policy, params["policy"], state.target_params["policy"]),
+        "encoder": pick(copy_critic, params["encoder"], state.target_params["encoder"]),
+        "critic": pick(copy_critic, params["critic"], state.target_params["critic"]),
+    }
+    opt_state = {"policy": s_policy, "critic": s_critic, "dual": s_dual}
+
+    finite = jnp.all(jnp.stack([jnp.all(jnp.isfinite(x)) for x in jax.tree.leaves((parts, g_params, g_duals))]))
+    updated = TrainState(params, target_params, duals, opt_state, steps, state.skipped, key)
+    skipped = state._replace(skipped=state.skipped + 1, key=key)
+    new_state = pick(finite, updated, skipped)
+
+    metrics.update(
+        grad_norm_policy=optax.global_norm(g_params["policy"]),
+        grad_norm_critic=optax.global_norm(g_critic),
+        grad_norm_encoder=optax.global_norm(g_params["encoder"]),
+        grad_norm_dual=optax.global_norm(g_duals),
+        skipped_updates=new_state.skipped,
+        update_applied=finite.astype(jnp.int32),
+    )
+    return new_state, metrics
+
+
+def _as_jax_batch(batch: Batch) -> Batch:
+    """Host-side dtype normalisation so the jitted step compiles once: uint8 images stay uint8 (4x less to copy),
+    everything else float32."""
+
+    def conv(x):
+        x = np.asarray(x)
+        return x if x.dtype == np.uint8 else x.astype(np.float32, copy=False)
+
+    return Batch(
+        observation={k: conv(v) for k, v in batch.observation.items()},
+        action=conv(batch.action),
+        reward=conv(batch.reward),
+        discount=conv(batch.discount),
+        next_observation={k: conv(v) for k, v in batch.next_observation.items()},
+    )
+
+
+class DMPOLearner:
+    """Owns the train state. ``step`` runs the jitted ``sgd_step``; ``get_weights`` hands actors their part."""
+
+    def __init__(self, networks: DMPONetworks, config: DMPOConfig, seed: int):
+        self.networks, self.config = networks, config
+        self._state = init_state(networks, config, jax.random.PRNGKey(seed))
+        # Donating the state lets XLA update parameters and optimiser moments in place.
+        self._step = jax.jit(functools.partial(sgd_step, networks, config), donate_argnums=0)
+        self._weights_cache: tuple[int, Any] | None = None
+
+    @property
+    def state(self) -> TrainState:
+        return self._state
+
+    @property
+    def sgd_steps(self) -> int:
+        """Applied updates (skipped ones are not counted; see ``skipped_updates``)."""
+        return int(self._state.steps)
+
+    @property
+    def skipped_updates(self) -> int:
+        return int(self._state.skipped)
+
+    def step(self, batch: Batch) -> dict[str, float]:
+        self._state, metrics = self._step(self._state, _as_jax_batch(batch))
+        return {k: float(v) for k, v in jax.device_get(metrics).items()}
+
+    def get_weights(self) -> tuple[int, Any]:
+        """(version, {"encoder", "policy"} as numpy). The version is the applied-step count: it changes exactly
+        when the parameters do."""
+        version = self.sgd_steps
+        if self._weights_cache is None or self._weights_cache[0] != version:
+            actor_params = {"encoder": self._state.params["encoder"], "policy": self._state.params["policy"]}
+            self._weights_cache = (version, jax.tree.map(np.array, jax.device_get(actor_params)))
+        return self._weights_cache
+
+    def state_dict(self) -> dict:
+        """Everything needed to resume exactly: params, targets, duals, optimiser states, counters, rng key — as
+        nested dicts of numpy arrays (flax serialisation), plus python ints for the counters."""
+        d = flax.serialization.to_state_dict(jax.tree.map(np.array, jax.device_get(self._state)))
+        d["sgd_steps"], d["skipped_updates"] = self.sgd_steps, self.skipped_updates
+        return d
+
+    def load_state_dict(self, d: dict) -> None:
+        d = {k: v for k, v in d.items() if k not in ("sgd_steps", "skipped_updates")}
+        restored = flax.serialization.from_state_dict(self._state, d)
+        # from_state_dict checks the tree structure; check shapes too so a checkpoint of another network fails here.
+        for ref, new in zip(jax.tree.leaves(self._state), jax.tree.leaves(restored)):
+            if np.shape(ref) != np.shape(new):
+                raise ValueError(f"checkpoint does not match this network: shape {np.shape(new)} != {np.shape(ref)}")
+        self._state = jax.tree.map(lambda ref, x: jnp.asarray(x, dtype=jnp.asarray(ref).dtype), self._state, restored)
+        self._weights_cache = None

@@ -1,0 +1,238 @@
+"""DMPO networks (Flax linen): image encoder, Gaussian policy, categorical critic.
+
+The paper's architecture (Fig. 2): a 3-block ResNet encodes the two most recent camera frames; its embedding is
+concatenated with the proprioceptive observations and fed to separate policy and action-conditioned critic
+networks. The three are separate modules with separate parameters so that the learner can give the encoder
+gradients from the critic loss only (the policy sees ``stop_gradient`` of the embedding).
+
+Observations are dicts. A key is an *image* when its array is uint8 with ``ndim >= 3`` per sample (e.g. ``(64, 64,
+6)`` or ``(2, 64, 64, 3)``); all image keys go through the encoder, every other key is flattened and concatenated
+as proprioception. ``vision``, ``pose`` and ``blind`` agents are this same code with different observation specs.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Mapping, Sequence
+
+import flax.linen as nn
+import gymnasium
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+from wildwalk.agents.dmpo.config import DMPOConfig
+
+
+@dataclasses.dataclass(frozen=True)
+class ObservationSpec:
+    """Which keys are images and which are proprioception; decided once from the observation space."""
+
+    image_keys: tuple[str, ...]
+    proprio_keys: tuple[str, ...]
+    shapes: Mapping[str, tuple[int, ...]]
+    dtypes: Mapping[str, np.dtype]
+
+    @classmethod
+    def from_space(cls, space: gymnasium.spaces.Dict) -> "ObservationSpec":
+        if not isinstance(space, gymnasium.spaces.Dict):
+            raise TypeError(f"DMPO expects a gymnasium.spaces.Dict observation space, got {space!r}; "
+                            "wrap a Box environment's observation as {'proprio': obs}")
+        image, proprio, shapes, dtypes = [], [], {}, {}
+        for key in sorted(space.spaces):
+            sub = space.spaces[key]
+            shapes[key], dtypes[key] = tuple(sub.shape), np.dtype(sub.dtype)
+            (image if is_image(sub.dtype, len(sub.shape)) else proprio).append(key)
+        return cls(tuple(image), tuple(proprio), shapes, dtypes)
+
+    def zeros(self, batch: int) -> dict[str, np.ndarray]:
+        """A dummy batch, for initialising parameters and for compiling ahead of the first real batch."""
+        return {k: np.zeros((batch, *self.shapes[k]), self.dtypes[k]) for k in self.shapes}
+
+
+def is_image(dtype, ndim_per_sample: int) -> bool:
+    return np.dtype(dtype) == np.uint8 and ndim_per_sample >= 3
+
+
+def images_to_hwc(x: jax.Array) -> jax.Array:
+    """(B, ..., H, W, C) uint8 -> (B, H, W, prod(...) * C) float32 in [0, 1]: stacked frames become channels."""
+    if x.ndim > 4:  # (B, T, H, W, C) -> (B, H, W, T*C)
+        lead = x.shape[1:-3]
+        x = jnp.moveaxis(x.reshape(x.shape[0], -1, *x.shape[-3:]), 1, 3)
+        x = x.reshape(*x.shape[:3], int(np.prod(lead)) * x.shape[-1])
+    return x.astype(jnp.float32) * (1.0 / 255.0)
+
+
+class ResidualBlock(nn.Module):
+    channels: int
+
+    @nn.compact
+    def __call__(self, x):
+        y = nn.relu(x)
+        y = nn.Conv(self.channels, (3, 3))(y)
+        y = nn.relu(y)
+        y = nn.Conv(self.channels, (3, 3))(y)
+        return x + y
+
+
+def space_to_depth(x: jax.Array, factor: int) -> jax.Array:
+    """(B, H, W, C) -> (B, H/f, W/f, f*f*C): lossless, and every later conv runs on f*f fewer pixels."""
+    pad_h, pad_w = -x.shape[1] % factor, -x.shape[2] % factor
+    if pad_h or pad_w:
+        x = jnp.pad(x, ((0, 0), (0, pad_h), (0, pad_w), (0, 0)), mode="edge")
+    b, h, w, c = x.shape
+    x = x.reshape(b, h // factor, factor, w // factor, factor, c).transpose(0, 1, 3, 2, 4, 5)
+    return x.reshape(b, h // factor, w // factor, factor * factor * c)
+
+
+def max_pool_2x2(x: jax.Array) -> jax.Array:
+    """Non-overlapping 2x2 max-pool as reshape + max. IMPALA uses an overlapping 3x3/2 pool; on XLA's CPU backend
+    its gradient (select-and-scatter) cost more than all the convolutions of a stage, this one is elementwise."""
+    if x.shape[1] % 2 or x.shape[2] % 2:  # odd sizes: repeat the last row/column
+        x = jnp.pad(x, ((0, 0), (0, x.shape[1] % 2), (0, x.shape[2] % 2), (0, 0)), mode="edge")
+    b, h, w, c = x.shape
+    return x.reshape(b, h // 2, 2, w // 2, 2, c).max(axis=(2, 4))
+
+
+class ImpalaResNet(nn.Module):
+    """IMPALA's ResNet: per stage conv 3x3 -> max-pool /2 -> residual blocks; then a dense embedding.
+
+    ``stem`` decides what happens to the image first: "space_to_depth" folds each ``stem_factor`` x
+    ``stem_factor`` patch into channels (keeps every pixel; 64x64x6 -> 32x32x24), "avg_pool" averages it away,
+    "none" runs the ResNet at full resolution (about 4x the compute; see bench.py for the numbers).
+    """
+
+    channels: Sequence[int] = (16, 32, 32)
+    res_blocks: int = 2
+    embedding: int = 256
+    stem: str = "space_to_depth"
+    stem_factor: int = 2
+
+    @nn.compact
+    def __call__(self, x):  # (B, H, W, C) float32
+        if self.stem == "space_to_depth":
+            x = space_to_depth(x, self.stem_factor)
+        elif self.stem == "avg_pool":
+            x = nn.avg_pool(x, (self.stem_factor,) * 2, (self.stem_factor,) * 2)
+        for ch in self.channels:
+            x = nn.Conv(ch, (3, 3))(x)
+            x = max_pool_2x2(x)
+            for _ in range(self.res_blocks):
+                x = ResidualBlock(ch)(x)
+        x = nn.relu(x).reshape(x.shape[0], -1)
+        return nn.relu(nn.Dense(self.embedding)(x))
+
+
+class Encoder(nn.Module):
+    """Observation dict -> feature vector: [ResNet(images), flattened proprioception].
+
+    With no image keys it has no parameters and only flattens (the blind and pose agents).
+    """
+
+    spec: ObservationSpec
+    channels: Sequence[int]
+    res_blocks: int
+    embedding: int
+    stem: str
+    stem_factor: int
+
+    @nn.compact
+    def __call__(self, obs: Mapping[str, jax.Array]) -> jax.Array:
+        parts = []
+        if self.spec.image_keys:
+            images = jnp.concatenate([images_to_hwc(obs[k]) for k in self.spec.image_keys], axis=-1)
+            parts.append(ImpalaResNet(self.channels, self.res_blocks, self.embedding, self.stem, self.stem_factor)(images))
+        for k in self.spec.proprio_keys:
+            v = obs[k]
+            parts.append(v.reshape(v.shape[0], -1).astype(jnp.float32))
+        return jnp.concatenate(parts, axis=-1)
+
+
+class LayerNormMLP(nn.Module):
+    """Acme's LayerNormMLP: dense -> LayerNorm -> tanh, then ELU layers. The normalised first layer makes the
+    networks insensitive to the scale of raw proprioceptive inputs.
+
+    ``first`` lets a caller supply the first layer's pre-activation (see CategoricalCritic)."""
+
+    hidden: Sequence[int]
+
+    @nn.compact
+    def __call__(self, x=None, first=None):
+        h = nn.Dense(self.hidden[0])(x) if first is None else first
+        x = jnp.tanh(nn.LayerNorm()(h))
+        for width in self.hidden[1:]:
+            x = nn.elu(nn.Dense(width)(x))
+        return x
+
+
+class GaussianPolicy(nn.Module):
+    """features -> (mean, std) of a diagonal Gaussian. The mean is not squashed: MPO's action penalisation keeps
+    it inside [-1, 1], and actors clip samples."""
+
+    action_dim: int
+    hidden: Sequence[int]
+    init_std: float = 0.5
+    min_std: float = 1e-6
+
+    @nn.compact
+    def __call__(self, features):
+        x = LayerNormMLP(self.hidden)(features)
+        init = nn.initializers.variance_scaling(1e-4, "fan_in", "truncated_normal")  # start near mean 0
+        mean = nn.Dense(self.action_dim, kernel_init=init)(x)
+        pre_std = nn.Dense(self.action_dim, kernel_init=init)(x)
+        std = jax.nn.softplus(pre_std) * (self.init_std / jax.nn.softplus(0.0)) + self.min_std
+        return mean, std
+
+
+class CategoricalCritic(nn.Module):
+    """(features, action) -> logits over ``num_atoms`` returns (the distributional critic of C51 / DMPO).
+
+    ``features`` is (B, F); ``action`` is (B, A) or (N, B, A) for N actions per state. The first layer is
+    W·[f, a] + b written as (W_f·f + b) + W_a·a, so with N actions per state the large feature product is computed
+    once per state instead of N times — identical maths, ~40% less work for the learner's 20 samples per state.
+    """
+
+    num_atoms: int
+    hidden: Sequence[int]
+
+    @nn.compact
+    def __call__(self, features, action):
+        first = nn.Dense(self.hidden[0], name="first_features")(features) + nn.Dense(
+            self.hidden[0], use_bias=False, name="first_action")(action)
+        x = LayerNormMLP(self.hidden)(first=first)
+        init = nn.initializers.variance_scaling(0.01, "fan_in", "truncated_normal")  # near-uniform at the start
+        return nn.Dense(self.num_atoms, kernel_init=init)(x)
+
+
+@dataclasses.dataclass(frozen=True)
+class DMPONetworks:
+    """The three modules and the fixed critic support; built from a config and the environment's spaces."""
+
+    spec: ObservationSpec
+    action_dim: int
+    encoder: Encoder
+    policy: GaussianPolicy
+    critic: CategoricalCritic
+    support: np.ndarray  # (num_atoms,) float32, the critic's atoms
+
+    def init(self, key: jax.Array) -> dict:
+        k_enc, k_pol, k_cri = jax.random.split(key, 3)
+        obs = self.spec.zeros(1)
+        enc = self.encoder.init(k_enc, obs)
+        features = self.encoder.apply(enc, obs)
+        pol = self.policy.init(k_pol, features)
+        cri = self.critic.init(k_cri, features, jnp.zeros((1, self.action_dim)))
+        return {"encoder": enc, "policy": pol, "critic": cri}
+
+
+def make_networks(config: DMPOConfig, observation_space: gymnasium.spaces.Dict, action_dim: int) -> DMPONetworks:
+    spec = ObservationSpec.from_space(observation_space)
+    return DMPONetworks(
+        spec=spec,
+        action_dim=action_dim,
+        encoder=Encoder(spec, tuple(config.encoder_channels), config.encoder_res_blocks, config.encoder_embedding,
+                        config.encoder_stem, config.encoder_stem_factor),
+        policy=GaussianPolicy(action_dim, tuple(config.policy_hidden), config.init_policy_std, config.min_policy_std),
+        critic=CategoricalCritic(config.num_atoms, tuple(config.critic_hidden)),
+        support=np.linspace(config.v_min, config.v_max, config.num_atoms, dtype=np.float32),
+    )

@@ -1,0 +1,85 @@
+"""``wildwalk eval``: run a trained policy's mean action for a few episodes and report design.md's metrics.
+
+The policy is the newest checkpoint's. Episodes are stored under ``RUN/eval_episodes/`` (nothing collected is
+lost, and training never replays them) and the summary is saved as ``RUN/eval/<context>-<time>.json``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+
+from wildwalk.errors import WildwalkError
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--run-dir", type=Path, required=True, help="the run to evaluate")
+    parser.add_argument("--context", default=None,
+                        help="evaluation context of the OP3 court (default: the run's training context)")
+    parser.add_argument("--episodes", type=int, default=3, help="evaluation episodes (default: 3)")
+    parser.add_argument("--seed", type=int, default=12345, help="seed of the evaluation env (default: 12345)")
+    parser.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
+
+
+def evaluate(run_dir: Path, context: str | None, episodes: int, seed: int) -> dict:
+    from wildwalk.actor import Actor
+    from wildwalk.config import RunConfig
+    from wildwalk.replay import EpisodeStore
+    from wildwalk.training.checkpoint import CheckpointDir
+    from wildwalk.training.evaluation import summarize
+    from wildwalk.training.inline import build_agent, build_env, load_learner_state
+
+    if episodes < 1:
+        raise WildwalkError(f"--episodes must be >= 1, got {episodes}")
+    config_path = run_dir / "config.json"
+    if not config_path.exists():
+        raise WildwalkError(f"{config_path} does not exist (is {run_dir} a run directory?)")
+    config = RunConfig.load(config_path)
+    found = CheckpointDir(run_dir / "checkpoints").load_latest()
+    if found is None:
+        raise WildwalkError(f"{run_dir / 'checkpoints'} holds no readable checkpoint yet")
+    state, ckpt_path = found
+    env = build_env(config, seed=seed, context=context)
+    agent = build_agent(config, env)
+    load_learner_state(agent.learner, state, ckpt_path)
+    actor = Actor(env, agent.make_policy(), None, actor_id="eval", seed=seed,
+                  location=config.train.location or getattr(env.unwrapped, "location", None))
+    store = EpisodeStore(run_dir / "eval_episodes", compress=config.replay.compress_episodes)
+    collected = []
+    for _ in range(episodes):
+        episode = actor.run_episode(deterministic=True)
+        episode.info.update(eval=True, context=context, checkpoint=ckpt_path.name)
+        store.write(episode)
+        collected.append(episode)
+    env.close()
+    summary = summarize(collected)
+    summary.update(
+        context=context or config.train.context or getattr(env.unwrapped, "context", None),
+        checkpoint=ckpt_path.name,
+        env_steps=int(state["counters"]["env_steps"]),
+        sgd_steps=int(state["counters"]["sgd_steps"]),
+    )
+    out_dir = run_dir / "eval"
+    out_dir.mkdir(exist_ok=True)
+    (out_dir / f"{summary['context'] or 'default'}-{time.strftime('%Y%m%d-%H%M%S')}.json").write_text(
+        json.dumps(summary, indent=2, sort_keys=True) + "\n")
+    return summary
+
+
+def run(args: argparse.Namespace) -> int:
+    summary = evaluate(args.run_dir, args.context, args.episodes, args.seed)
+    if args.json:
+        print(json.dumps(summary, sort_keys=True))
+        return 0
+    from rich.console import Console
+    from rich.table import Table
+
+    table = Table(title=f"{args.run_dir} — {summary['checkpoint']}, context {summary['context']}")
+    table.add_column("metric")
+    table.add_column("value", justify="right")
+    for key, value in summary.items():
+        table.add_row(key, f"{value:.4g}" if isinstance(value, float) else str(value))
+    Console().print(table)
+    return 0

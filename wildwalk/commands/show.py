@@ -1,0 +1,75 @@
+"""``wildwalk show``: one picture of a simulated court from above beside what the robot's camera sees.
+
+For a person to check any location and evaluation context at a glance (textures, walls, extra wall, where the
+robot starts and which way it faces) without a display: it renders offscreen and writes a PNG.
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+
+import numpy as np
+
+from wildwalk.sim.locations import CONTEXTS, LOCATIONS
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--context", default="nominal", help=f"evaluation context: {' | '.join(CONTEXTS)}")
+    parser.add_argument("--location", default="lab", help=f"location preset: {' | '.join(LOCATIONS)}")
+    parser.add_argument("--seed", type=int, default=0, help="seed for textures, light and start pose")
+    parser.add_argument("--episodes", type=int, default=1, help="draw this many episodes and show the last")
+    parser.add_argument("--out", required=True, help="PNG file to write")
+
+
+def _court_to_pixels(xy: np.ndarray, extent: float, size: int) -> tuple[float, float]:
+    """World (x, y) to top-down image (column, row): image x = world x, image up = world y."""
+    return (xy[0] / extent + 1) / 2 * size, (1 - (xy[1] / extent + 1) / 2) * size
+
+
+def run(args: argparse.Namespace) -> int:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    from wildwalk.robot.sim_op3 import SimConfig, SimOP3
+    from wildwalk.sim.arena import TOP_DOWN_FOVY
+
+    config = SimConfig(location=args.location, context=args.context)  # ConfigError names a bad name
+    robot = SimOP3(config, seed=args.seed)
+    try:
+        for _ in range(max(0, args.episodes - 1)):
+            robot.new_episode(teleport=True)
+        size = 480
+        top = robot.render_top_down(size)
+        ego = robot.observe().image
+        pos, quat = robot.true_pose()
+        layout = robot.world.layout
+        camera_height = robot.model.cam_pos[robot.model.camera("top_down").id][2]
+        extent = camera_height * math.tan(math.radians(TOP_DOWN_FOVY / 2))
+        heading = 2 * math.atan2(quat[3], quat[0])
+
+        fig, (ax_top, ax_ego) = plt.subplots(1, 2, figsize=(10, 5.4), dpi=100)
+        ax_top.imshow(top)
+        cx, cy = _court_to_pixels(pos[:2], extent, size)
+        arrow = 0.12 * size
+        ax_top.arrow(cx, cy, arrow * math.cos(heading), -arrow * math.sin(heading), color="red", width=3,
+                     length_includes_head=True)
+        ax_top.set_title(f"court {2 * layout.half_x:.1f} x {2 * layout.half_y:.1f} m from above (red: robot heading)",
+                         fontsize=9)
+        ax_ego.imshow(ego, interpolation="nearest")
+        ax_ego.set_title(f"egocentric camera, {ego.shape[1]}x{ego.shape[0]} RGB", fontsize=9)
+        for ax in (ax_top, ax_ego):
+            ax.set_xticks([])
+            ax.set_yticks([])
+        look = robot.appearance
+        fig.suptitle(f"location {args.location} · context {args.context} · seed {args.seed} · floor "
+                     f"{look.get('floor_pattern')} · walls {look.get('wall_pattern')}", fontsize=11)
+        fig.tight_layout()
+        fig.savefig(args.out)
+        plt.close(fig)
+    finally:
+        robot.close()
+    print(f"wrote {args.out}")
+    return 0

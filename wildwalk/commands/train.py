@@ -1,0 +1,67 @@
+"""``wildwalk train``: learn on one machine with no outside services (actors and learner in one process).
+
+Settings come from, in increasing precedence: the defaults, ``--config FILE`` (a config.json of another run, or
+any subset of its sections), the resumed run's own config.json (``--resume``), and flags — one per setting.
+"""
+
+from __future__ import annotations
+
+import argparse
+import signal
+import time
+from pathlib import Path
+
+from wildwalk.config import RunConfig, add_config_arguments, apply_overrides, overrides_from_args
+from wildwalk.errors import WildwalkError
+
+
+def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.add_argument("--run-dir", type=Path, default=None,
+                        help="run directory (default: runs/<env>-<agent>-<date>-<time>)")
+    parser.add_argument("--resume", action="store_true",
+                        help="continue the run in --run-dir: replay from its episodes/, learner from its last checkpoint")
+    parser.add_argument("--config", type=Path, default=None, metavar="FILE",
+                        help="a JSON config (sections train, replay, dmpo, task, sim); flags override it")
+    parser.add_argument("--quiet", action="store_true", help="plain log lines instead of a live progress bar")
+    add_config_arguments(parser)
+
+
+def resolve_config(args: argparse.Namespace) -> RunConfig:
+    if args.resume:
+        if args.run_dir is None:
+            raise WildwalkError("--resume needs --run-dir DIR (the run to continue)")
+        path = args.run_dir / "config.json"
+        if not path.exists():
+            raise WildwalkError(f"--resume: {path} does not exist (no run to resume in {args.run_dir})")
+        config = RunConfig.load(path)
+    elif args.config is not None:
+        if not args.config.exists():
+            raise WildwalkError(f"--config: {args.config} does not exist")
+        config = RunConfig.load(args.config)
+    else:
+        config = RunConfig()
+    return apply_overrides(config, overrides_from_args(args))
+
+
+def _terminate_as_interrupt(signum, frame):  # SIGTERM stops a run like Ctrl-C: checkpoint, then exit
+    raise KeyboardInterrupt
+
+
+def run(args: argparse.Namespace) -> int:
+    config = resolve_config(args)
+    run_dir = args.run_dir
+    if run_dir is None:
+        env = config.train.env.replace("gym:", "").replace("/", "_")
+        run_dir = Path("runs") / f"{env}-{config.train.agent}-{time.strftime('%Y%m%d-%H%M%S')}"
+    from wildwalk.training.inline import InlineRunner  # JAX and the simulator load only now
+
+    runner = InlineRunner(config, run_dir, resume=args.resume, quiet=args.quiet)
+    previous = signal.signal(signal.SIGTERM, _terminate_as_interrupt)
+    try:
+        summary = runner.run()
+    finally:
+        signal.signal(signal.SIGTERM, previous)
+    print(f"run {run_dir}: {summary['env_steps']:,} env steps, {summary['sgd_steps']:,} SGD steps, "
+          f"{summary['episodes']:,} episodes in {summary['time']:.0f} s"
+          + (" (interrupted; continue with --resume)" if summary["interrupted"] else ""))
+    return 130 if summary["interrupted"] else 0

@@ -1,0 +1,300 @@
+"""The run configuration: one frozen dataclass per part, composed into :class:`RunConfig`, saved as config.json.
+
+Each part owns its defaults and validation (``SimConfig`` in :mod:`wildwalk.robot.sim_op3`, ``TaskConfig`` in
+:mod:`wildwalk.task.config`, ``DMPOConfig`` in :mod:`wildwalk.agents.dmpo.config`); this module adds the two
+that belong to training — :class:`ReplayConfig` and :class:`TrainConfig` — and the generic machinery:
+
+* a JSON round trip (``to_json`` / ``from_json``) so ``config.json`` states exactly what a run did;
+* coercion of JSON values and command-line strings to each field's declared type, refusing a wrong type, an
+  unknown field or a value the part rejects with a :class:`~wildwalk.errors.ConfigError` that names the field as
+  ``section.field`` and the allowed values;
+* one command-line flag per field (:func:`add_config_arguments`), so every learning setting is a flag without a
+  hand-written list that could drift from the dataclasses.
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import importlib
+import json
+import math
+import types
+import typing
+from pathlib import Path
+from typing import Any
+
+from wildwalk.agents.dmpo.config import DMPOConfig
+from wildwalk.errors import ConfigError
+from wildwalk.task.config import AGENTS, TaskConfig
+
+
+def _optional(module: str, name: str):
+    """A part's config class if that part is installed in this checkout (the simulator is optional)."""
+    try:
+        return getattr(importlib.import_module(module), name)
+    except (ImportError, AttributeError):
+        return None
+
+
+SimConfig = _optional("wildwalk.robot.sim_op3", "SimConfig")
+
+
+@dataclasses.dataclass(frozen=True)
+class ReplayConfig:
+    """Replay memory, the episode store and the rate limiter. (n-step and discount are DMPO's: one source.)"""
+
+    capacity_steps: int = 200_000  # steps kept in memory (a vision step is ~25 kB: 200k ≈ 5 GB); disk keeps all
+    min_replay_steps: int = 1_000  # the learner waits for this many env steps first
+    sgd_per_env_step: float = 0.25  # the paper's ratio: gradient steps ≤ ¼ × environment steps
+    actors_wait: bool = False  # simulation only: actors wait for the learner so the ratio is exact
+    compress_episodes: bool = True  # zlib the episode files (images compress well; costs CPU on write)
+
+    def __post_init__(self) -> None:
+        _int_at_least(self, "capacity_steps", 2)
+        _int_at_least(self, "min_replay_steps", 1)
+        v = self.sgd_per_env_step
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
+            raise ConfigError("sgd_per_env_step", v, "a finite number > 0 (gradient steps per environment step)")
+
+
+@dataclasses.dataclass(frozen=True)
+class TrainConfig:
+    """What to train, for how long, and how often to checkpoint, evaluate and log."""
+
+    env: str = "op3-court"  # "op3-court" or "gym:ENV_ID"
+    agent: str = "vision"  # vision | pose | blind (OP3 court only)
+    steps: int = 1_000_000  # environment steps to collect in total (a resumed run counts what it has)
+    seed: int = 0
+    location: str | None = None  # the court's location (OP3 court; None: the env's default)
+    context: str | None = None  # the env's context for training episodes (None: the default)
+    actors: int = 1
+    checkpoint_interval_s: float = 300.0  # the learner's full state at most this long apart (and at exit)
+    eval_every_steps: int = 20_000  # evaluation episodes (mean action) every this many env steps; 0: never
+    eval_episodes: int = 1
+    log_every_s: float = 10.0  # learner diagnostics and throughput rows in metrics.jsonl / TensorBoard
+
+    def __post_init__(self) -> None:
+        from wildwalk.envs import validate_env_name
+
+        validate_env_name(self.env)
+        if self.agent not in AGENTS:
+            raise ConfigError("agent", self.agent, " | ".join(AGENTS))
+        _int_at_least(self, "steps", 1)
+        _int_at_least(self, "actors", 1)
+        _int_at_least(self, "eval_every_steps", 0)
+        _int_at_least(self, "eval_episodes", 1)
+        if isinstance(self.seed, bool) or not isinstance(self.seed, int):
+            raise ConfigError("seed", self.seed, "an integer")
+        for name in ("checkpoint_interval_s", "log_every_s"):
+            v = getattr(self, name)
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not v > 0:
+                raise ConfigError(name, v, "a number of seconds > 0")
+
+
+def _int_at_least(obj: Any, name: str, low: int) -> None:
+    v = getattr(obj, name)
+    if isinstance(v, bool) or not isinstance(v, int) or v < low:
+        raise ConfigError(name, v, f"an integer >= {low}")
+
+
+@dataclasses.dataclass(frozen=True)
+class RunConfig:
+    """Everything a run is: written to ``RUN/config.json`` at the start, read back by ``--resume`` and eval."""
+
+    train: TrainConfig = dataclasses.field(default_factory=TrainConfig)
+    replay: ReplayConfig = dataclasses.field(default_factory=ReplayConfig)
+    dmpo: DMPOConfig = dataclasses.field(default_factory=DMPOConfig)
+    task: TaskConfig = dataclasses.field(default_factory=TaskConfig)
+    sim: Any = dataclasses.field(default_factory=lambda: SimConfig() if SimConfig is not None else None)
+
+    # ------------------------------------------------------------------ JSON
+    def to_dict(self) -> dict:
+        return {
+            f.name: (dataclasses.asdict(getattr(self, f.name)) if getattr(self, f.name) is not None else None)
+            for f in dataclasses.fields(self)
+        }
+
+    def to_json(self) -> str:
+        return json.dumps(self.to_dict(), indent=2, sort_keys=True)
+
+    @classmethod
+    def from_dict(cls, data: dict) -> RunConfig:
+        if not isinstance(data, dict):
+            raise ConfigError("<config>", type(data).__name__, "a JSON object with sections " + ", ".join(SECTIONS))
+        unknown = set(data) - set(SECTIONS)
+        if unknown:
+            raise ConfigError(sorted(unknown)[0], "<section>", "sections " + ", ".join(SECTIONS))
+        parts = {}
+        for name, section_cls in SECTIONS.items():
+            if section_cls is None:
+                continue
+            values = data.get(name) or {}
+            if not isinstance(values, dict):
+                raise ConfigError(name, values, "a JSON object of fields")
+            parts[name] = build_section(name, section_cls, values)
+        return cls(**parts)
+
+    @classmethod
+    def from_json(cls, text: str) -> RunConfig:
+        return cls.from_dict(json.loads(text))
+
+    def save(self, path: str | Path) -> None:
+        """Write atomically (temp file → rename): a crash never leaves a half-written config.json."""
+        path = Path(path)
+        tmp = path.with_name(f".{path.name}.tmp")
+        tmp.write_text(self.to_json() + "\n")
+        tmp.replace(path)
+
+    @classmethod
+    def load(cls, path: str | Path) -> RunConfig:
+        path = Path(path)
+        try:
+            data = json.loads(path.read_text())
+        except json.JSONDecodeError as exc:
+            raise ConfigError(str(path), f"line {exc.lineno}", f"valid JSON ({exc.msg})") from exc
+        return cls.from_dict(data)
+
+    def replace(self, section: str, **changes: Any) -> RunConfig:
+        """A copy with fields of one section changed, coerced and validated like any other input."""
+        current = dataclasses.asdict(getattr(self, section))
+        current.update(changes)
+        return dataclasses.replace(self, **{section: build_section(section, SECTIONS[section], current)})
+
+
+SECTIONS: dict[str, type | None] = {
+    "train": TrainConfig,
+    "replay": ReplayConfig,
+    "dmpo": DMPOConfig,
+    "task": TaskConfig,
+    "sim": SimConfig,
+}
+
+
+# ---------------------------------------------------------------------- coercion
+def _field_types(cls: type) -> dict[str, Any]:
+    return typing.get_type_hints(cls)
+
+
+def coerce(section: str, name: str, hint: Any, value: Any) -> Any:
+    """``value`` (from JSON or a command-line string) as type ``hint``, or a ConfigError naming the field."""
+    label = f"{section}.{name}"
+    origin, args = typing.get_origin(hint), typing.get_args(hint)
+    if origin in (typing.Union, types.UnionType):
+        if value is None or (isinstance(value, str) and value.lower() in ("none", "null")):
+            if type(None) in args:
+                return None
+        others = [a for a in args if a is not type(None)]
+        for a in others:
+            try:
+                return coerce(section, name, a, value)
+            except ConfigError:
+                pass
+        raise ConfigError(label, value, " or ".join(getattr(a, "__name__", str(a)) for a in args))
+    if origin is tuple:
+        items = value.split(",") if isinstance(value, str) else value
+        if not isinstance(items, (list, tuple)):
+            raise ConfigError(label, value, "a list (on the command line: comma-separated, e.g. 256,256)")
+        item_type = args[0] if args else Any
+        return tuple(coerce(section, name, item_type, v.strip() if isinstance(v, str) else v) for v in items)
+    if hint is bool:
+        if isinstance(value, bool):
+            return value
+        if isinstance(value, str) and value.lower() in ("true", "1", "yes", "false", "0", "no"):
+            return value.lower() in ("true", "1", "yes")
+        raise ConfigError(label, value, "true or false")
+    if hint is int:
+        if isinstance(value, int) and not isinstance(value, bool):
+            return value
+        if isinstance(value, float) and value.is_integer():
+            return int(value)
+        if isinstance(value, str):
+            try:
+                return int(float(value)) if float(value).is_integer() else int(value)
+            except ValueError:
+                pass
+        raise ConfigError(label, value, "an integer")
+    if hint is float:
+        if isinstance(value, (int, float)) and not isinstance(value, bool):
+            return float(value)
+        if isinstance(value, str):
+            try:
+                return float(value)
+            except ValueError:
+                pass
+        raise ConfigError(label, value, "a number")
+    if hint is str:
+        if isinstance(value, str):
+            return value
+        raise ConfigError(label, value, "a string")
+    return value  # Any or an unusual type: the part's own validation decides
+
+
+def build_section(section: str, cls: type, values: dict) -> Any:
+    """``cls(**values)`` with each value coerced; the part's own validation errors get the section prefix."""
+    hints = _field_types(cls)
+    names = [f.name for f in dataclasses.fields(cls) if f.init]
+    unknown = [k for k in values if k not in names]
+    if unknown:
+        raise ConfigError(f"{section}.{unknown[0]}", values[unknown[0]], f"one of the fields {', '.join(names)}")
+    kwargs = {k: coerce(section, k, hints[k], v) for k, v in values.items()}
+    try:
+        return cls(**kwargs)
+    except ConfigError as exc:
+        field = exc.field if exc.field.startswith(f"{section}.") else f"{section}.{exc.field}"
+        raise ConfigError(field, exc.value, exc.allowed) from None
+
+
+# ---------------------------------------------------------------------- command line
+# Flags that the design's contract names keep their short names; every other field gets --<field> when the name is
+# unique across sections and --<section>-<field> otherwise.
+def _flag_names() -> dict[tuple[str, str], str]:
+    counts: dict[str, int] = {}
+    for cls in SECTIONS.values():
+        if cls is not None:
+            for f in dataclasses.fields(cls):
+                counts[f.name] = counts.get(f.name, 0) + 1
+    flags = {}
+    for section, cls in SECTIONS.items():
+        if cls is None:
+            continue
+        for f in dataclasses.fields(cls):
+            own = section in ("train", "replay") or counts[f.name] == 1
+            prefix = "" if own and section not in ("task", "sim") else f"{section}-"
+            flags[(section, f.name)] = "--" + prefix + f.name.replace("_", "-")
+    return flags
+
+
+def add_config_arguments(parser: argparse.ArgumentParser) -> None:
+    """One flag per config field, defaulting to "not given" so a config file or a resumed run's config.json keeps
+    its values unless a flag overrides them."""
+    flags = _flag_names()
+    for section, cls in SECTIONS.items():
+        if cls is None:
+            continue
+        group = parser.add_argument_group(f"{section} settings")
+        defaults = cls()
+        for f in dataclasses.fields(cls):
+            flag = flags[(section, f.name)]
+            group.add_argument(
+                flag,
+                dest=f"cfg__{section}__{f.name}",
+                default=argparse.SUPPRESS,
+                metavar=f.name.upper(),
+                help=f"(default: {getattr(defaults, f.name)!r})",
+            )
+
+
+def overrides_from_args(args: argparse.Namespace) -> dict[str, dict[str, str]]:
+    out: dict[str, dict[str, str]] = {}
+    for key, value in vars(args).items():
+        if key.startswith("cfg__"):
+            _, section, name = key.split("__", 2)
+            out.setdefault(section, {})[name] = value
+    return out
+
+
+def apply_overrides(config: RunConfig, overrides: dict[str, dict[str, Any]]) -> RunConfig:
+    for section, changes in overrides.items():
+        config = config.replace(section, **changes)
+    return config

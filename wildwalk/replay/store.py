@@ -1,0 +1,157 @@
+"""The durable episode store: every episode ever collected, one file each, on disk before anyone acknowledges it.
+
+Why one file per episode: a crash can then lose at most the episode being written, never an earlier one, and a
+damaged file costs only itself. Why temp file → fsync → rename → fsync(directory): ``rename`` is atomic on POSIX,
+so a reader sees either the whole episode or nothing, and the two fsyncs make both the bytes and the new name
+survive a power cut, not just a process kill.
+
+File format: an uncompressed or zlib-compressed ``.npz`` (numpy's zip of ``.npy`` arrays — readable without
+wildwalk) with members ``obs.<key>``, ``actions``, ``rewards``, ``discounts`` and ``info`` (UTF-8 JSON as bytes).
+Names are ``ep-<sequence>-<random>.npz``: the zero-padded sequence number keeps the collection order when sorted,
+the random suffix keeps two writers that picked the same number (another process) from overwriting each other.
+"""
+
+from __future__ import annotations
+
+import io
+import json
+import logging
+import os
+import re
+import threading
+import uuid
+import warnings
+from collections.abc import Iterator
+from pathlib import Path
+
+import numpy as np
+
+from wildwalk.types import Episode
+
+log = logging.getLogger(__name__)
+
+_NAME = re.compile(r"^ep-(\d{10})-([0-9a-f]{8})\.npz$")
+_TMP_PREFIX = ".tmp-"
+
+
+class CorruptEpisodeWarning(UserWarning):
+    """An episode file could not be read; it was skipped (the message names it)."""
+
+
+def _fsync_dir(directory: Path) -> None:
+    fd = os.open(directory, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def encode_episode(episode: Episode, compress: bool = True) -> bytes:
+    """The episode as ``.npz`` bytes (also what a network gateway would send)."""
+    arrays = {f"obs.{k}": np.asarray(v) for k, v in episode.observations.items()}
+    arrays["actions"] = np.asarray(episode.actions, np.float32)
+    arrays["rewards"] = np.asarray(episode.rewards, np.float32)
+    arrays["discounts"] = np.asarray(episode.discounts, np.float32)
+    arrays["info"] = np.frombuffer(json.dumps(episode.info, sort_keys=True).encode(), dtype=np.uint8)
+    buf = io.BytesIO()
+    (np.savez_compressed if compress else np.savez)(buf, **arrays)
+    return buf.getvalue()
+
+
+def decode_episode(data: bytes | Path | str) -> Episode:
+    """Inverse of :func:`encode_episode`; raises ``ValueError`` when the content is inconsistent."""
+    source = io.BytesIO(data) if isinstance(data, bytes) else data
+    with np.load(source, allow_pickle=False) as z:
+        names = set(z.files)
+        missing = {"actions", "rewards", "discounts", "info"} - names
+        if missing:
+            raise ValueError(f"missing members {sorted(missing)}")
+        obs = {n[len("obs."):]: z[n] for n in sorted(names) if n.startswith("obs.")}
+        episode = Episode(
+            observations=obs,
+            actions=z["actions"],
+            rewards=z["rewards"],
+            discounts=z["discounts"],
+            info=json.loads(z["info"].tobytes().decode()),
+        )
+    validate_episode(episode)
+    return episode
+
+
+def validate_episode(episode: Episode) -> None:
+    """Raise ``ValueError`` unless the arrays have the shapes ``types.Episode`` documents."""
+    t = len(episode)
+    if episode.actions.ndim != 2:
+        raise ValueError(f"actions must be (T, A), got shape {episode.actions.shape}")
+    if episode.rewards.shape != (t,) or episode.discounts.shape != (t,):
+        raise ValueError(
+            f"rewards {episode.rewards.shape} / discounts {episode.discounts.shape} do not match T={t}"
+        )
+    if not episode.observations:
+        raise ValueError("no observations")
+    for key, value in episode.observations.items():
+        if value.shape[:1] != (t + 1,):
+            raise ValueError(f"observation {key!r} has {value.shape[:1]} entries, expected T+1={t + 1}")
+
+
+class EpisodeStore:
+    """A directory of episode files. Thread-safe for writers in one process; safe for several processes."""
+
+    def __init__(self, directory: str | os.PathLike, compress: bool = True):
+        self.directory = Path(directory)
+        self.directory.mkdir(parents=True, exist_ok=True)
+        self.compress = compress
+        self._lock = threading.Lock()
+        self._next_seq = max((s for s, _ in self._indexed()), default=-1) + 1
+
+    def _indexed(self) -> list[tuple[int, Path]]:
+        found = []
+        for path in self.directory.iterdir():
+            m = _NAME.match(path.name)
+            if m:
+                found.append((int(m.group(1)), path))
+        found.sort()
+        return found
+
+    def paths(self) -> list[Path]:
+        """Episode files in collection order (temp files of interrupted writes are not episodes)."""
+        return [p for _, p in self._indexed()]
+
+    def __len__(self) -> int:
+        return len(self._indexed())
+
+    def write(self, episode: Episode) -> Path:
+        """Store ``episode`` durably and return its path. When this returns, the episode survives a crash."""
+        validate_episode(episode)
+        data = encode_episode(episode, self.compress)
+        with self._lock:
+            seq = self._next_seq
+            self._next_seq += 1
+        final = self.directory / f"ep-{seq:010d}-{uuid.uuid4().hex[:8]}.npz"
+        tmp = self.directory / f"{_TMP_PREFIX}{final.name}"
+        with open(tmp, "wb") as f:
+            f.write(data)
+            f.flush()
+            os.fsync(f.fileno())
+        os.replace(tmp, final)
+        _fsync_dir(self.directory)
+        return final
+
+    def load_all(self) -> Iterator[Episode]:
+        """Every readable episode in collection order; each unreadable file is skipped with a warning naming it."""
+        for path in self.paths():
+            episode = self.load(path)
+            if episode is not None:
+                yield episode
+
+    def load(self, path: Path) -> Episode | None:
+        """One episode, or ``None`` (with a :class:`CorruptEpisodeWarning` naming the file) if it is damaged."""
+        try:
+            episode = decode_episode(path)
+        except Exception as exc:  # noqa: BLE001 — any damage (zip, npy header, JSON, shapes) means: skip it
+            message = f"skipping corrupt episode file {path}: {type(exc).__name__}: {exc}"
+            log.warning(message)
+            warnings.warn(message, CorruptEpisodeWarning, stacklevel=2)
+            return None
+        episode.info.setdefault("file", path.name)
+        return episode

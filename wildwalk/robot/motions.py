@@ -1,0 +1,138 @@
+"""ROBOTIS action pages as keyframe data, and the player that turns them into joint targets over time.
+
+Data and player are separate on purpose: the keyframes (``PAGES``) may be re-tuned to raise the stand-up success
+rate, while :class:`KeyframePlayer` is pure (time in, joint targets out) so the simulator and the real-robot driver
+share it unchanged. Keyframes come from ROBOTIS ``op3_action_module/data/motion_4095.bin`` (decoded, see
+``op3_facts.md``): each says how long the move to it takes and how long to hold it afterwards.
+
+The real action module moves between keyframes with trapezoidal velocity profiles; the default here is a cosine
+(smooth-step) profile, which starts and stops each segment at zero velocity like the trapezoid and was the one
+checked in MuJoCo. ``profile="trapezoid"`` is available for matching the hardware more closely.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from collections.abc import Sequence
+
+import numpy as np
+
+from wildwalk.errors import ConfigError
+from wildwalk.robot.base import NUM_JOINTS
+from wildwalk.robot.joint_limits import WALK_READY
+
+
+@dataclasses.dataclass(frozen=True)
+class Keyframe:
+    """Reach ``pose`` (20 radians, actuator order) ``duration`` seconds after the previous one, then hold."""
+
+    duration: float
+    pose: tuple[float, ...]
+    hold: float = 0.0
+
+    def __post_init__(self) -> None:
+        if len(self.pose) != NUM_JOINTS:
+            raise ValueError(f"keyframe pose needs {NUM_JOINTS} values, got {len(self.pose)}")
+        if self.duration <= 0 or self.hold < 0:
+            raise ValueError(f"keyframe duration must be > 0 and hold >= 0, got {self.duration}, {self.hold}")
+
+
+@dataclasses.dataclass(frozen=True)
+class Motion:
+    """An action page: a name and its keyframes, played from whatever pose the robot is in."""
+
+    page: int
+    name: str
+    keyframes: tuple[Keyframe, ...]
+
+
+def _pose(text: str) -> tuple[float, ...]:
+    """A pose written as in op3_facts.md: 20 numbers, '|' separating head, arms and legs for readability."""
+    return tuple(float(v) for v in text.replace("|", " ").split())
+
+
+_STANDING = _pose(
+    "0.02 -0.35 | -0.09 0.79 -0.79 | 0.09 -0.79 0.78 | 0 -0.02 -0.43 0.84 0.52 -0.02 | 0 0.03 0.43 -0.83 -0.52 0.02"
+)
+
+PAGES: dict[int, Motion] = {
+    9: Motion(9, "walk ready", (Keyframe(1.0, tuple(float(v) for v in WALK_READY), hold=0.2),)),
+    122: Motion(
+        122,
+        "get up from lying on the front",
+        (
+            Keyframe(0.32, _pose("0.02 -0.35 | 0.13 -0.88 -2.53 | -0.13 0.88 2.53 | 0 -0.03 0.25 0.83 0.52 -0.03 | 0 0.03 -0.25 -0.83 -0.52 0.02")),  # noqa: E501
+            Keyframe(0.40, _pose("0 0.16 | -1.62 -0.60 -2.50 | 1.62 0.60 2.50 | 0 -0.03 -1.93 1.94 1.76 -0.12 | 0 0.03 1.93 -1.95 -1.76 0.12")),  # noqa: E501
+            Keyframe(0.64, _pose("0 0.16 | -0.90 1.50 -0.09 | 0.90 -1.50 0.08 | 0 -0.03 -1.93 2.46 1.07 -0.12 | 0 0.03 1.93 -2.46 -1.07 0.12"), hold=0.64),  # noqa: E501
+            Keyframe(1.04, _STANDING),
+        ),
+    ),
+    123: Motion(
+        123,
+        "get up from lying on the back",
+        (
+            Keyframe(0.56, _pose("0 0.16 | 1.83 -1.26 -2.57 | -1.83 1.26 2.57 | 0.01 -0.04 0.45 1.50 0.02 -0.06 | -0.01 0.04 -0.45 -1.50 -0.02 0.06")),  # noqa: E501
+            Keyframe(0.56, _pose("0 0.16 | 2.14 -0.19 -2.57 | -2.14 0.19 2.57 | 0.01 -0.04 0.45 1.50 0.02 -0.06 | -0.01 0.04 -0.45 -1.50 -0.02 0.06")),  # noqa: E501
+            Keyframe(0.80, _pose("0 0.16 | 1.44 1.41 -0.12 | -1.44 -1.41 0.12 | 0.01 -0.04 0.49 2.19 1.81 -0.01 | -0.01 0.04 -0.49 -2.19 -1.81 0.00"), hold=0.64),  # noqa: E501
+            Keyframe(1.04, _STANDING),
+        ),
+    ),
+}  # fmt: skip
+
+PROFILES = ("cosine", "trapezoid")
+
+
+def _cosine(s: float) -> float:
+    return 0.5 - 0.5 * np.cos(np.pi * s)
+
+
+def _trapezoid(s: float, ramp: float = 0.25) -> float:
+    """Position fraction along a move with constant acceleration for ``ramp`` of the time at each end."""
+    v = 1.0 / (1.0 - ramp)  # peak velocity so that the area is 1
+    if s < ramp:
+        return 0.5 * v * s * s / ramp
+    if s > 1.0 - ramp:
+        r = 1.0 - s
+        return 1.0 - 0.5 * v * r * r / ramp
+    return 0.5 * v * ramp + v * (s - ramp)
+
+
+class KeyframePlayer:
+    """Joint targets of a motion as a pure function of the time since it started.
+
+    ``start_pose`` is where the joints are when the motion begins (the first segment moves from there).
+    ``speed`` < 1 plays slower (0.5 = twice as long), which the stand-up checks showed still works.
+    """
+
+    def __init__(self, motion: Motion, start_pose: Sequence[float], speed: float = 1.0, profile: str = "cosine"):
+        if profile not in PROFILES:
+            raise ConfigError("profile", profile, " | ".join(PROFILES))
+        if not speed > 0:
+            raise ConfigError("speed", speed, "a number > 0")
+        start = np.asarray(start_pose, dtype=np.float64)
+        if start.shape != (NUM_JOINTS,):
+            raise ValueError(f"start pose must have shape ({NUM_JOINTS},), got {start.shape}")
+        self.motion = motion
+        self._shape = _cosine if profile == "cosine" else _trapezoid
+        # Segments: (t_start, t_end_of_move, t_end_of_hold, from_pose, to_pose).
+        self._segments = []
+        t, prev = 0.0, start
+        for kf in motion.keyframes:
+            to = np.asarray(kf.pose, dtype=np.float64)
+            move, hold = kf.duration / speed, kf.hold / speed
+            self._segments.append((t, t + move, t + move + hold, prev, to))
+            t, prev = t + move + hold, to
+        self.duration: float = t
+
+    def __call__(self, t: float) -> np.ndarray:
+        """Joint targets (20,) at time ``t`` seconds after the start; the last pose after the end."""
+        for t0, t1, t2, a, b in self._segments:
+            if t < t1:
+                s = max(0.0, (t - t0) / (t1 - t0))
+                return a + (b - a) * self._shape(s)
+            if t < t2:
+                return b.copy()
+        return self._segments[-1][4].copy()
+
+    def done(self, t: float) -> bool:
+        return t >= self.duration

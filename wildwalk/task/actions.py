@@ -1,0 +1,84 @@
+"""From the policy's action in [-1, 1]^20 to safe joint targets: scale, exponential filter, clip again.
+
+Scaling is piecewise linear about the walk-ready pose: a = 0 commands walk-ready (ROBOTIS page 9), a = −1 the
+lower and a = +1 the upper end of each joint's safe range (``wildwalk.robot.joint_limits``). A fresh policy with
+zero-mean actions therefore explores around a standing pose rather than around the middle of each range, which
+for the knees and hips would be a crouch or a split.
+
+The filter, u_t = α u_{t−1} + (1 − α) a_t, smooths the jumps that a Gaussian policy's independent samples would
+otherwise send to the servos (the paper protects the hardware with it, and includes the filtered commands in the
+observation to make the resulting delay observable). DeepMind used α = 0.8 on the OP3 at 40 Hz, a time constant
+of τ = −Δt / ln α = 0.025 / 0.223 = 112 ms. The same smoothing at our 20 Hz needs α = 0.8² = 0.64 (default in
+``TaskConfig.action_filter``): equal bandwidth in seconds, so the servos see the same smoothness, while a policy
+can still move a joint most of the way (87%) to a new target in 0.25 s — fast enough for a 2-3 Hz step cycle.
+
+Clipping after filtering is a safety net: a convex combination of in-range targets is in range, but the filter's
+state is initialised from measured joint positions, which (after a fall or a get-up) may lie outside the safe
+ranges.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+
+class ActionScaler:
+    """Maps actions in [-1, 1] to joint targets in [lower, upper], with 0 ↦ ``center`` (piecewise linear)."""
+
+    def __init__(self, lower: np.ndarray, upper: np.ndarray, center: np.ndarray):
+        self.lower = np.asarray(lower, dtype=np.float64)
+        self.upper = np.asarray(upper, dtype=np.float64)
+        self.center = np.asarray(center, dtype=np.float64)
+        if not (self.lower.shape == self.upper.shape == self.center.shape):
+            raise ValueError("lower, upper and center must have the same shape")
+        if not np.all((self.lower <= self.center) & (self.center <= self.upper) & (self.lower < self.upper)):
+            raise ValueError("need lower <= center <= upper and lower < upper for every joint")
+
+    def __call__(self, action: np.ndarray) -> np.ndarray:
+        a = np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)
+        return np.where(a >= 0, self.center + a * (self.upper - self.center), self.center + a * (self.center - self.lower))
+
+    def inverse(self, targets: np.ndarray) -> np.ndarray:
+        """The action that commands ``targets`` (clipped into range): for scripted motions and tests."""
+        q = np.clip(np.asarray(targets, dtype=np.float64), self.lower, self.upper)
+        up = np.where(self.upper > self.center, (q - self.center) / np.maximum(self.upper - self.center, 1e-12), 0.0)
+        down = np.where(self.center > self.lower, (q - self.center) / np.maximum(self.center - self.lower, 1e-12), 0.0)
+        return np.where(q >= self.center, up, down)
+
+
+class ExponentialFilter:
+    """u_t = α u_{t−1} + (1 − α) x_t, started from a given state (the measured joint positions at episode start)."""
+
+    def __init__(self, alpha: float, size: int):
+        if not 0.0 <= alpha < 1.0:
+            raise ValueError(f"filter coefficient must be in [0, 1), got {alpha}")
+        self.alpha = float(alpha)
+        self.state = np.zeros(size)
+
+    def reset(self, state: np.ndarray) -> None:
+        self.state = np.array(state, dtype=np.float64)
+
+    def __call__(self, x: np.ndarray) -> np.ndarray:
+        self.state = self.alpha * self.state + (1.0 - self.alpha) * np.asarray(x, dtype=np.float64)
+        return self.state.copy()
+
+
+class SafeActionPipeline:
+    """scale → filter → clip: the only path by which the policy's actions reach the robot."""
+
+    def __init__(self, lower: np.ndarray, upper: np.ndarray, center: np.ndarray, alpha: float):
+        self.scaler = ActionScaler(lower, upper, center)
+        self.filter = ExponentialFilter(alpha, self.scaler.lower.shape[0])
+
+    def reset(self, measured_joint_pos: np.ndarray) -> None:
+        """Start the filter where the joints are, so the first command does not jerk them towards anything."""
+        self.filter.reset(measured_joint_pos)
+
+    def __call__(self, action: np.ndarray) -> np.ndarray:
+        a = np.asarray(action, dtype=np.float64)
+        if not np.all(np.isfinite(a)):
+            raise ValueError("action contains NaN or inf")
+        filtered = self.filter(self.scaler(a))
+        command = np.clip(filtered, self.scaler.lower, self.scaler.upper)
+        self.filter.state = command.copy()  # the filter continues from what was actually sent
+        return command

@@ -1,0 +1,101 @@
+"""The task's configuration: every number the reward, termination, actions, stand-up and clock use, in one place.
+
+Why one frozen dataclass: the reward weights and thresholds are the experiment's definition. Keeping them in one
+immutable object, validated once, means a run's ``config.json`` states exactly what the robot was paid for, and no
+module can quietly change a threshold another module relies on (e.g. the fall threshold is shared by termination,
+the upright reward and the stand-up controller's fall detection, so "terminated" and "fallen" always agree).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+from wildwalk.errors import ConfigError
+
+AGENTS = ("vision", "pose", "blind")
+RESET_MODES = ("standup", "teleport")
+
+
+@dataclasses.dataclass(frozen=True)
+class TaskConfig:
+    """Defaults for the OP3 court task. Units: seconds, radians, metres, m/s.
+
+    Reward (per 50 ms control step):  r = w_velocity · clip(v_fwd, 0, v_max)
+                                        + w_upright · upright
+                                        − w_turning · (1 − cos Δψ_500ms)
+    See :mod:`wildwalk.task.reward` for why these weights.
+    """
+
+    # --- observation (the paper's Table 1) ---
+    history_length: int = 5  # 5-step histories
+    heading_window_s: float = 0.5  # heading change over the last 500 ms
+
+    # --- reward ---
+    w_velocity: float = 1.5  # per m/s of estimated forward speed: 0.2 m/s walk → 0.30 per step
+    max_reward_speed: float = 0.5  # m/s; speeds above are not paid (no-slip estimate is unreliable there)
+    w_upright: float = 0.1  # standing perfectly upright → 0.10 per step
+    w_turning: float = 2.0  # × (1 − cos Δψ over 500 ms); spinning at 2 rad/s costs ≈ 0.92 per step
+
+    # --- termination and fall detection ---
+    max_inclination: float = math.radians(60.0)  # torso tilt from vertical that ends an episode (= ROBOTIS's 60°)
+    max_episode_steps: int = 1000  # 50 s at 20 Hz
+
+    # --- actions ---
+    action_filter: float = 0.64  # u_t = α u_{t−1} + (1 − α) a_t at 20 Hz; same 112 ms time constant as 0.8 at 40 Hz
+
+    # --- resets ---
+    reset_mode: str = "standup"  # "standup": reset-free, get up where it fell; "teleport": simulator reset
+    standup_attempts: int = 3  # get-up attempts before giving up (then the simulator teleports; a human on hardware)
+    standup_settle_s: float = 1.5  # at most this long waiting for the robot to come to rest before classifying
+    standup_settle_gyro: float = 0.5  # rad/s: "at rest" when the gyro norm stays below this ...
+    standup_settle_frames: int = 4  # ... for this many consecutive frames
+    standup_upright_inclination: float = math.radians(25.0)  # stood up when the torso is within this of vertical
+    standup_check_s: float = 0.5  # hold the final pose this long before judging whether it stood up
+
+    # --- experiment time (paper: includes get-ups, pauses between episodes, battery changes) ---
+    inter_episode_pause_s: float = 1.0  # modelled pause per episode in simulation (weights sync, episode upload)
+    battery_change_every_s: float = 1800.0  # a battery lasts roughly 30 min on the real OP3
+    battery_change_s: float = 0.0  # time one battery change takes; 0 disables the model (simulation default)
+
+    # --- robustness ---
+    frozen_sensor_frames: int = 20  # identical frames in a row (1 s) means the sensor stream is frozen
+
+    def __post_init__(self) -> None:
+        def positive(name: str) -> None:
+            v = getattr(self, name)
+            if not (isinstance(v, int | float) and math.isfinite(v) and v > 0):
+                raise ConfigError(name, v, "a finite number > 0")
+
+        def non_negative(name: str) -> None:
+            v = getattr(self, name)
+            if not (isinstance(v, int | float) and math.isfinite(v) and v >= 0):
+                raise ConfigError(name, v, "a finite number >= 0")
+
+        def positive_int(name: str) -> None:
+            v = getattr(self, name)
+            if not (isinstance(v, int) and not isinstance(v, bool) and v > 0):
+                raise ConfigError(name, v, "an integer > 0")
+
+        for name in ("history_length", "max_episode_steps", "standup_attempts", "standup_settle_frames",
+                     "frozen_sensor_frames"):
+            positive_int(name)
+        for name in ("heading_window_s", "max_reward_speed", "standup_settle_s", "standup_settle_gyro",
+                     "standup_check_s", "battery_change_every_s"):
+            positive(name)
+        for name in ("w_velocity", "w_upright", "w_turning", "inter_episode_pause_s", "battery_change_s"):
+            non_negative(name)
+        if not (isinstance(self.max_inclination, int | float) and 0 < self.max_inclination < math.pi / 2):
+            raise ConfigError("max_inclination", self.max_inclination, "radians in (0, π/2)")
+        if not (isinstance(self.standup_upright_inclination, int | float)
+                and 0 < self.standup_upright_inclination < self.max_inclination):
+            raise ConfigError("standup_upright_inclination", self.standup_upright_inclination,
+                              f"radians in (0, max_inclination={self.max_inclination:.3f})")
+        if not (isinstance(self.action_filter, int | float) and 0 <= self.action_filter < 1):
+            raise ConfigError("action_filter", self.action_filter, "a number in [0, 1)")
+        if self.reset_mode not in RESET_MODES:
+            raise ConfigError("reset_mode", self.reset_mode, " | ".join(RESET_MODES))
+
+    def replace(self, **changes: object) -> TaskConfig:
+        """A copy with some fields changed (validated again)."""
+        return dataclasses.replace(self, **changes)

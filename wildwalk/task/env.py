@@ -1,0 +1,369 @@
+"""``OP3CourtEnv``: the Gymnasium environment that composes a Robot (simulated or real) with the task.
+
+The composition (dm_control style): the **robot** delivers sensor frames and takes joint targets; the **arena**
+(court, textures, walls) lives inside the simulated robot; the **task** — this module and its siblings — turns
+frames into observations, reward and termination, and actions into safe joint targets. Everything the agent is
+given is computed from :class:`~wildwalk.robot.base.SensorFrame` s, with two labelled exceptions, both PRIVILEGED
+and both available only on a simulator (:class:`SimulatorHooks`):
+
+- the ``pose`` agent's observation (the paper's *pose* agent, given ground-truth position and orientation);
+- ``info["eval"]``: evaluation metrics from the true state, never used for reward or termination.
+
+Created by ``gymnasium.make("wildwalk/OP3Court-v0", agent="vision"|"pose"|"blind", context=..., location=...,
+seed=..., reset_mode="standup"|"teleport")``, or directly with ``robot=`` any object implementing the Robot
+protocol (a real OP3 through ROS) — the same task code then runs unchanged.
+
+Observation (``gymnasium.spaces.Dict``):
+
+=========  ================  =======  =====================================================================
+key        shape             dtype    contents
+=========  ================  =======  =====================================================================
+proprio    (262,)            float32  Table 1: 5-step histories + 500 ms heading change
+                                      (layout: :data:`wildwalk.task.history.PROPRIO_LAYOUT`)
+pixels     (2, 64, 64, 3)    uint8    the two most recent egocentric RGB frames, oldest first (vision only)
+pose       (7,)              float32  PRIVILEGED true torso position (x, y, z in m, court centre at the
+                                      origin) and orientation quaternion (w, x, y, z) (pose only)
+=========  ================  =======  =====================================================================
+
+Action: (20,) float32 in [-1, 1] — joint targets, scaled about the walk-ready pose into the safe ranges,
+exponentially filtered and clipped (:mod:`wildwalk.task.actions`).
+
+Episodes end by termination when the torso tilts past 60° (a fall) and by truncation at 1000 steps. With
+``reset_mode="standup"`` (default, the paper's reset-free training) ``reset()`` after a fall runs the stand-up
+controller and the next episode starts wherever the robot then is; ``"teleport"`` moves the simulated robot to a
+new random standing pose instead. ``reset(seed=s)`` always starts a fresh experiment: robot re-seeded and placed
+anew, experiment clock at zero — so seeded resets are reproducible.
+
+``info`` keys: ``reward_terms`` (velocity, upright, turning), ``velocity_estimate`` (3,), ``heading_change``,
+``inclination``, ``experiment_time``, ``sensor_fault`` (None or a reason: NaN / frozen / clock stalled — the
+episode is truncated and must not be learned from), after reset ``standup`` (the stand-up report or None), and
+on a simulator ``eval`` = {forward_speed (true, m/s along the true heading), position (3,), fell,
+wall_contact, experiment_time} (PRIVILEGED).
+"""
+
+from __future__ import annotations
+
+import collections
+import dataclasses
+import math
+from typing import Any, Protocol, runtime_checkable
+
+import gymnasium
+import numpy as np
+from gymnasium import spaces
+
+from wildwalk.errors import ConfigError
+from wildwalk.robot.base import NUM_JOINTS, Robot, SensorFrame
+from wildwalk.robot.joint_limits import JOINT_LOWER, JOINT_UPPER, WALK_READY
+from wildwalk.task import reward as reward_fns
+from wildwalk.task import termination
+from wildwalk.task.actions import SafeActionPipeline
+from wildwalk.task.attitude import gravity_in_body, inclination, rotation_matrix, up_z, yaw_of
+from wildwalk.task.clock import ExperimentClock
+from wildwalk.task.config import AGENTS, TaskConfig
+from wildwalk.task.heading import HeadingEstimator, heading_change_features
+from wildwalk.task.history import ProprioHistory, proprio_size
+from wildwalk.task.standup import StandUpController, StandUpReport
+from wildwalk.task.velocity import VelocityEstimator
+
+IMAGE_SHAPE = (64, 64, 3)
+NUM_FRAMES = 2  # the two most recent camera frames
+POSE_SIZE = 7
+
+
+@runtime_checkable
+class SimulatorHooks(Protocol):
+    """PRIVILEGED: what only a simulated robot offers. The task uses it solely for the ``pose`` observation,
+    ``info["eval"]`` and the teleport reset; a real robot does not implement it, and nothing else needs it."""
+
+    def new_episode(self, teleport: bool) -> SensorFrame: ...
+
+    def true_pose(self) -> tuple[np.ndarray, np.ndarray]: ...
+
+    def true_velocity(self) -> np.ndarray: ...
+
+    def wall_contact(self) -> bool: ...
+
+
+class OP3CourtEnv(gymnasium.Env):
+    metadata = {"render_modes": ["rgb_array"], "render_fps": 20}
+
+    def __init__(
+        self,
+        agent: str = "vision",
+        context: str = "nominal",
+        location: str = "lab",
+        seed: int | None = None,
+        reset_mode: str | None = None,
+        config: TaskConfig | None = None,
+        robot: Robot | None = None,
+        render_mode: str | None = None,
+        sim_options: dict[str, Any] | None = None,
+    ):
+        if agent not in AGENTS:
+            raise ConfigError("agent", agent, " | ".join(AGENTS))
+        if render_mode not in (None, "rgb_array"):
+            raise ConfigError("render_mode", render_mode, "None | rgb_array")
+        config = TaskConfig() if config is None else config
+        if reset_mode is not None:
+            config = config.replace(reset_mode=reset_mode)
+        self.config = config
+        self.agent = agent
+        self.context, self.location = context, location
+        self.render_mode = render_mode
+        self._initial_seed = seed
+        self._owns_robot = robot is None
+        if robot is None:
+            camera = agent == "vision" or render_mode == "rgb_array"
+            robot = self._make_sim_robot(camera, context, location, seed, sim_options or {})
+        if agent == "pose" and not isinstance(robot, SimulatorHooks):
+            raise ConfigError("agent", agent, "vision | blind (the pose agent needs a simulator's true pose)")
+        self.robot = robot
+        self._sim = robot if isinstance(robot, SimulatorHooks) else None  # PRIVILEGED path, None on hardware
+
+        obs_spaces: dict[str, spaces.Space] = {
+            "proprio": spaces.Box(-np.inf, np.inf, (proprio_size(config.history_length),), np.float32)
+        }
+        if agent == "vision":
+            obs_spaces["pixels"] = spaces.Box(0, 255, (NUM_FRAMES, *IMAGE_SHAPE), np.uint8)
+        if agent == "pose":
+            obs_spaces["pose"] = spaces.Box(-np.inf, np.inf, (POSE_SIZE,), np.float32)
+        self.observation_space = spaces.Dict(obs_spaces)
+        self.action_space = spaces.Box(-1.0, 1.0, (NUM_JOINTS,), np.float32)
+
+        dt = robot.control_dt
+        self._window_steps = max(1, int(round(config.heading_window_s / dt)))
+        self._actions = SafeActionPipeline(JOINT_LOWER, JOINT_UPPER, WALK_READY, config.action_filter)
+        self._heading = HeadingEstimator(self._window_steps, dt)
+        self._velocity = VelocityEstimator(dt)
+        self._history = ProprioHistory(config.history_length)
+        self._pixels: collections.deque[np.ndarray] = collections.deque(maxlen=NUM_FRAMES)
+        self._standup = StandUpController(config)
+        self.clock = ExperimentClock(config)
+
+        self._frame: SensorFrame | None = None
+        self._last_command = np.array(WALK_READY)
+        self._steps = 0
+        self._needs_fresh_start = True
+        self._last_terminated = False
+        self._frozen_count = 0
+        self._closed = False
+
+    # ------------------------------------------------------------------ construction
+    @staticmethod
+    def _make_sim_robot(camera: bool, context: str, location: str, seed: int | None, options: dict[str, Any]) -> Robot:
+        from wildwalk.robot.sim_op3 import SimConfig, SimOP3
+
+        cfg = SimConfig(location=location, context=context, camera=camera, **options)
+        return SimOP3(cfg, seed=seed)
+
+    # ------------------------------------------------------------------ gymnasium API
+    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
+        super().reset(seed=seed)
+        report: StandUpReport | None = None
+        fresh = seed is not None or self._needs_fresh_start
+        if fresh:
+            # A new experiment: re-seed the robot's randomness and place it anew (simulator), clock at zero.
+            robot_seed = seed if seed is not None else self._initial_seed
+            frame = self._start_fresh(robot_seed)
+            self.clock.reset()
+            self._needs_fresh_start = False
+        else:
+            self.clock.pause()
+            frame = self._start_next()
+            if isinstance(frame, StandUpReport):
+                report, frame = frame, frame.frame
+        self.clock.observe(frame.time)
+
+        self._steps = 0
+        self._last_terminated = False
+        self._frozen_count = 0
+        clean = _sanitised(frame)
+        self._frame = clean
+        self._actions.reset(np.clip(clean.joint_pos, JOINT_LOWER, JOINT_UPPER))
+        self._last_command = self._actions.filter.state.copy()
+        self._heading.reset(clean)
+        self._velocity.reset(clean)
+        self._history.reset(**self._entry(clean, self._last_command, np.zeros(3)))
+        self._pixels.clear()
+        for _ in range(NUM_FRAMES):
+            self._pixels.append(self._image(clean))
+        info = self._info(clean, np.zeros(3), None, sensor_fault=None if frame.is_finite() else "nan")
+        info["standup"] = None if report is None else report.as_info()
+        return self._observation(clean), info
+
+    def step(self, action):
+        if self._frame is None:
+            raise RuntimeError("call reset() before step()")
+        command = self._actions(np.asarray(action, dtype=np.float64))
+        self._last_command = command
+        previous = self._frame
+        frame = self.robot.act(command)
+        self._steps += 1
+        self.clock.observe(frame.time)
+
+        fault = self._sensor_fault(previous, frame)
+        clean = _sanitised(frame) if fault else frame
+        self._frame = clean
+        self._heading.update(clean)
+        velocity = self._velocity.update(clean, self._heading.last_delta)
+        delta = self._heading.window_change
+        self._history.push(heading_change_features(delta), **self._entry(clean, command, velocity))
+        self._pixels.append(self._image(clean))
+
+        uz = up_z(clean.orientation)
+        terms = reward_fns.reward_terms(float(velocity[0]), uz, delta, self.config)
+        reward = reward_fns.combine(terms, self.config) if fault is None else 0.0
+        terminated = fault is None and termination.terminated(uz, self.config)
+        truncated = fault is not None or termination.truncated(self._steps, self.config)
+        self._last_terminated = terminated
+        info = self._info(clean, velocity, terms, sensor_fault=fault)
+        return self._observation(clean), float(reward), bool(terminated), bool(truncated), info
+
+    def render(self):
+        """``rgb_array``: the newest egocentric camera frame (64×64×3 uint8); None without a render mode."""
+        if self.render_mode != "rgb_array" or self._frame is None:
+            return None
+        if self._frame.image is None:
+            raise RuntimeError("render needs camera frames, but the robot delivered none (camera off?)")
+        return np.asarray(self._frame.image, dtype=np.uint8).copy()
+
+    def close(self) -> None:
+        if not self._closed and self._owns_robot:
+            self.robot.close()
+        self._closed = True
+
+    # ------------------------------------------------------------------ resets
+    def _start_fresh(self, seed: int | None) -> SensorFrame:
+        if self._sim is None:  # a real robot: it is where it is; stand it up if it is down
+            frame = self.robot.observe()
+            report = self._standup.recover(self.robot, frame)
+            return report.frame
+        if seed is not None:
+            self._reseed(seed)
+        return self._sim.new_episode(teleport=True)  # PRIVILEGED simulator reset
+
+    def _reseed(self, seed: int) -> None:
+        """Re-seed the simulated robot's randomness (textures, start poses, sensor noise) for a reproducible
+        experiment: through its ``seed(int)`` method if it has one, else — for a robot this env built — by building
+        it anew with that seed (milliseconds)."""
+        fn = getattr(self.robot, "seed", None)
+        if callable(fn):
+            fn(seed)
+        elif self._owns_robot:
+            config = self.robot.config
+            self.robot.close()
+            self.robot = type(self.robot)(config, seed=seed)
+            self._sim = self.robot
+
+    def _start_next(self) -> SensorFrame | StandUpReport:
+        frame = self.robot.observe()
+        if self.config.reset_mode == "teleport" and self._sim is not None:
+            return self._sim.new_episode(teleport=True)  # PRIVILEGED simulator reset
+        report = None
+        if self._last_terminated or not frame.is_finite() or termination.fallen(
+            up_z(frame.orientation), self.config.standup_upright_inclination
+        ):
+            report = self._standup.recover(self.robot, frame)
+            frame = report.frame
+            if not report.success and self._sim is not None:
+                # On hardware a person helps the robot up; the simulator's stand-in is a teleport.
+                frame = self._sim.new_episode(teleport=True)
+        if self._sim is not None and (report is None or report.success):
+            frame = self._sim.new_episode(teleport=False)  # new textures, robot left where it is
+        if report is not None:
+            return dataclasses.replace(report, frame=frame)
+        return frame
+
+    # ------------------------------------------------------------------ observation pieces
+    def _entry(self, frame: SensorFrame, command: np.ndarray, velocity: np.ndarray) -> dict[str, np.ndarray]:
+        return {
+            "joint_pos": frame.joint_pos,
+            "accel": frame.accel,
+            "gyro": frame.gyro,
+            "gravity": gravity_in_body(frame.orientation),
+            "command": command,
+            "velocity": velocity,
+        }
+
+    def _image(self, frame: SensorFrame) -> np.ndarray:
+        if self.agent != "vision":
+            return np.zeros(IMAGE_SHAPE, np.uint8)
+        if frame.image is None:
+            raise RuntimeError("the vision agent needs camera frames, but the robot delivered none (camera off?)")
+        return np.asarray(frame.image, dtype=np.uint8)
+
+    def _observation(self, frame: SensorFrame) -> dict[str, np.ndarray]:
+        obs = {"proprio": self._history.vector()}
+        if self.agent == "vision":
+            obs["pixels"] = np.stack(list(self._pixels))
+        if self.agent == "pose":
+            obs["pose"] = self._true_pose_vector()
+        return obs
+
+    def _true_pose_vector(self) -> np.ndarray:
+        pos, quat = self._sim.true_pose()  # PRIVILEGED: the pose agent's ground truth
+        return np.concatenate([pos, quat]).astype(np.float32)
+
+    # ------------------------------------------------------------------ info
+    def _info(self, frame: SensorFrame, velocity: np.ndarray, terms, sensor_fault: str | None) -> dict[str, Any]:
+        info: dict[str, Any] = {
+            "reward_terms": reward_fns.as_dict(terms) if terms is not None else None,
+            "velocity_estimate": np.asarray(velocity, dtype=np.float64).copy(),
+            "heading_change": float(self._heading.window_change),
+            "inclination": float(inclination(frame.orientation)),
+            "experiment_time": float(self.clock.elapsed),
+            "sensor_fault": sensor_fault,
+            "steps": self._steps,
+        }
+        if self._sim is not None:
+            info["eval"] = self._eval_metrics()
+        return info
+
+    def _eval_metrics(self) -> dict[str, Any]:
+        """PRIVILEGED evaluation metrics from the simulator's true state (never reward, never termination)."""
+        pos, quat = self._sim.true_pose()
+        yaw = yaw_of(quat)
+        vel = np.asarray(self._sim.true_velocity(), dtype=np.float64)
+        true_up = float(rotation_matrix(quat)[2, 2])
+        return {
+            "forward_speed": float(vel[0] * math.cos(yaw) + vel[1] * math.sin(yaw)),
+            "position": np.asarray(pos, dtype=np.float64).copy(),
+            "fell": bool(termination.fallen(true_up, self.config.max_inclination)),
+            "wall_contact": bool(self._sim.wall_contact()),
+            "experiment_time": float(self.clock.elapsed),
+        }
+
+    # ------------------------------------------------------------------ robustness
+    def _sensor_fault(self, previous: SensorFrame, frame: SensorFrame) -> str | None:
+        """A NaN or a frozen stream stops the episode (truncation) and is flagged so it never reaches a gradient."""
+        if not frame.is_finite():
+            return "nan"
+        if frame.time <= previous.time:
+            return "clock stalled"
+        same = (
+            np.array_equal(frame.joint_pos, previous.joint_pos)
+            and np.array_equal(frame.gyro, previous.gyro)
+            and np.array_equal(frame.accel, previous.accel)
+        )
+        self._frozen_count = self._frozen_count + 1 if same else 0
+        if self._frozen_count >= self.config.frozen_sensor_frames:
+            return "frozen"
+        return None
+
+
+def _sanitised(frame: SensorFrame) -> SensorFrame:
+    """The frame with non-finite numbers replaced (0, level orientation), so no NaN enters an observation."""
+    if frame.is_finite():
+        return frame
+    q = np.nan_to_num(np.asarray(frame.orientation, dtype=np.float64))
+    if not np.linalg.norm(q) > 0:
+        q = np.array([1.0, 0.0, 0.0, 0.0])
+    return SensorFrame(
+        time=float(np.nan_to_num(frame.time)),
+        joint_pos=np.nan_to_num(np.asarray(frame.joint_pos, dtype=np.float64)),
+        accel=np.nan_to_num(np.asarray(frame.accel, dtype=np.float64)),
+        gyro=np.nan_to_num(np.asarray(frame.gyro, dtype=np.float64)),
+        orientation=q,
+        image=frame.image,
+    )

@@ -1,0 +1,82 @@
+"""The reward: pure functions of sensor-derived quantities (estimated velocity, gravity direction, heading change).
+
+    r = w_velocity · clip(v_forward, 0, v_max)                      velocity: paid for forward motion only
+      + w_upright  · clip((up_z − cos θ_max) / (1 − cos θ_max), 0, 1)  upright: 1 vertical, 0 at the fall threshold
+      − w_turning  · (1 − cos Δψ_500ms)                              no turning: ≈ Δψ²/2, small turns nearly free
+
+Why these weights (defaults in :class:`wildwalk.task.config.TaskConfig`):
+
+- ``w_velocity = 1.5`` per m/s, clipped at 0.5 m/s. The OP3's stock walking gait does about 0.2-0.3 m/s, which
+  then earns 0.30-0.45 per step; with the upright term a good straight walk lands near 0.4-0.55 per step — the
+  order of the 0.408 per step the paper's real robot earned with its final policy. Negative (backward) velocity
+  earns nothing rather than a penalty, as in the paper ("paid for positive forward velocity"): the no-slip
+  estimate is noisy and a penalty would mostly punish sway. The clip bounds what a spurious estimate (a foot that
+  slips, or kicks in the air) can pay.
+- ``w_upright = 0.1``: standing still must pay clearly less than walking (0.1 against ≈ 0.4) or the agent settles
+  for standing, but more than lying (0). It is the first thing a random policy can learn (the paper's robot first
+  learned to stay up), and it keeps each step of a surviving episode positive so that not falling is worth it.
+  It is scaled to reach 0 exactly at the termination threshold, so the term is continuous with termination.
+- ``w_turning = 2.0`` on (1 − cos Δψ) over 500 ms. The paper penalises only *large* heading changes: it wants no
+  tight circles, and accepts the wide circles that a closed court encourages. 1 − cos is quadratic for small
+  angles: a 1.5 m-radius circle at 0.2 m/s (Δψ = 0.067 rad per 500 ms) costs 0.004 per step, a 0.3 m-radius circle
+  at the same speed (Δψ = 0.33) costs 0.11 — a quarter of a good walk's reward — and spinning on the spot at
+  2 rad/s (Δψ = 1 rad) costs 0.92, more than anything walking can earn.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+
+from wildwalk.task.config import TaskConfig
+
+
+@dataclasses.dataclass(frozen=True)
+class RewardTerms:
+    """The three unweighted terms: velocity in m/s (clipped), upright in [0, 1], turning in [0, 2]."""
+
+    velocity: float
+    upright: float
+    turning: float
+
+
+def velocity_term(forward_velocity: float, max_speed: float) -> float:
+    """Estimated forward speed (m/s, heading frame) clipped to [0, max_speed]: only forward motion is paid."""
+    if not math.isfinite(forward_velocity):
+        return 0.0
+    return float(min(max(forward_velocity, 0.0), max_speed))
+
+
+def upright_term(up_z: float, max_inclination: float) -> float:
+    """1 with the torso vertical, falling linearly in cos(inclination) to 0 at the fall threshold, 0 beyond."""
+    c = math.cos(max_inclination)
+    return float(min(max((up_z - c) / (1.0 - c), 0.0), 1.0))
+
+
+def turning_term(heading_change: float) -> float:
+    """1 − cos(heading change over the window): ≈ Δψ²/2, so small heading changes cost almost nothing."""
+    return float(1.0 - math.cos(heading_change))
+
+
+def reward_terms(forward_velocity: float, up_z: float, heading_change: float, config: TaskConfig) -> RewardTerms:
+    return RewardTerms(
+        velocity=velocity_term(forward_velocity, config.max_reward_speed),
+        upright=upright_term(up_z, config.max_inclination),
+        turning=turning_term(heading_change),
+    )
+
+
+def combine(terms: RewardTerms, config: TaskConfig) -> float:
+    """The linear combination the agent is paid."""
+    return float(
+        config.w_velocity * terms.velocity + config.w_upright * terms.upright - config.w_turning * terms.turning
+    )
+
+
+def reward(forward_velocity: float, up_z: float, heading_change: float, config: TaskConfig) -> float:
+    """Per-step reward from sensor-derived quantities (see the module docstring for the formula and weights)."""
+    return combine(reward_terms(forward_velocity, up_z, heading_change, config), config)
+
+
+def as_dict(terms: RewardTerms) -> dict[str, float]:
+    return {k: float(v) for k, v in dataclasses.asdict(terms).items()}

@@ -1,0 +1,108 @@
+"""Measure the stand-up controller: out of N random falls in simulation, how many end standing within 3 attempts.
+
+The falls are the ones training produces: the blind environment, in the default reset-free mode, driven by a
+uniformly random policy (through the same scaling, filter and clipping as any policy) until an episode terminates
+by inclination; the next ``reset()`` runs the stand-up controller, whose report (``info["standup"]``) is counted.
+A fall whose get-up fails three times counts as a failure (the simulator then teleports the robot, as a person
+would pick up the real one). Falls happen wherever the random walk leads — against walls and on the sides too.
+
+Run:  python -m wildwalk.task.standup_eval --falls 200 --seed 0 [--json]
+"""
+
+from __future__ import annotations
+
+import argparse
+import collections
+import json
+import math
+import sys
+import time
+from typing import Any
+
+import numpy as np
+
+from wildwalk.task.config import TaskConfig
+
+
+def measure_standup_rate(
+    falls: int = 200,
+    seed: int = 0,
+    location: str = "lab",
+    context: str = "nominal",
+    config: TaskConfig | None = None,
+    max_steps_without_fall: int = 400,
+    progress: bool = False,
+) -> dict[str, Any]:
+    """Returns {"falls", "success", "rate", "attempts_histogram", "pages", "mean_duration_s", ...}."""
+    from wildwalk.task.env import OP3CourtEnv
+
+    config = TaskConfig() if config is None else config
+    env = OP3CourtEnv(agent="blind", location=location, context=context, seed=seed, config=config)
+    rng = np.random.default_rng(seed + 1)
+    reports: list[dict[str, Any]] = []
+    first_pages: collections.Counter[str] = collections.Counter()
+    start = time.time()
+    try:
+        env.reset(seed=seed)
+        while len(reports) < falls:
+            steps, fell = 0, False
+            while steps < max_steps_without_fall:
+                _, _, terminated, truncated, info = env.step(rng.uniform(-1.0, 1.0, 20).astype(np.float32))
+                steps += 1
+                if terminated:
+                    fell = True
+                    break
+                if truncated:
+                    break
+            _, info = env.reset()
+            if not fell:
+                continue
+            rep = info["standup"]
+            if rep is None:  # terminated, but the robot had come back up by itself: not a fall to get up from
+                continue
+            reports.append(rep)
+            first_pages[str(rep["pages"][0]) if rep["pages"] else "none"] += 1
+            if progress and len(reports) % 10 == 0:
+                ok = sum(r["success"] for r in reports)
+                print(f"{len(reports)} falls, {ok} stood up ({ok / len(reports):.1%}), {time.time() - start:.0f} s",
+                      file=sys.stderr, flush=True)
+    finally:
+        env.close()
+    ok = [r for r in reports if r["success"]]
+    attempts = collections.Counter(r["attempts"] for r in reports if r["success"])
+    return {
+        "falls": len(reports),
+        "success": len(ok),
+        "rate": len(ok) / max(1, len(reports)),
+        "attempts_histogram": {str(k): attempts[k] for k in sorted(attempts)},  # successes by attempts needed
+        "first_page": dict(first_pages),
+        "failed_initial_inclination_deg": [round(math.degrees(r["initial_inclination"]), 1)
+                                           for r in reports if not r["success"]],
+        "mean_duration_s": float(np.mean([r["duration_s"] for r in reports])) if reports else 0.0,
+        "seed": seed,
+        "location": location,
+        "context": context,
+        "wall_time_s": time.time() - start,
+    }
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    p.add_argument("--falls", type=int, default=200)
+    p.add_argument("--seed", type=int, default=0)
+    p.add_argument("--location", default="lab")
+    p.add_argument("--context", default="nominal")
+    p.add_argument("--json", action="store_true")
+    args = p.parse_args(argv)
+    result = measure_standup_rate(args.falls, args.seed, args.location, args.context, progress=not args.json)
+    if args.json:
+        print(json.dumps(result))
+    else:
+        print(f"stood up after {result['success']} of {result['falls']} random falls: {result['rate']:.1%} "
+              f"(successes by attempts: {result['attempts_histogram']}, first page: {result['first_page']}, "
+              f"mean get-up time {result['mean_duration_s']:.1f} s)")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

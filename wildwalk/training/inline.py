@@ -1,0 +1,321 @@
+"""The one-machine runner: actor threads and the learner in one process, no outside services.
+
+Roles, as in Acme, talk only through narrow interfaces:
+
+* **actors** (:class:`wildwalk.actor.Actor`, one thread each) fetch weights at each episode start from a
+  :class:`LearnerWeights` source and hand whole episodes to :meth:`InlineRunner._collect`, which writes the
+  episode to ``RUN/episodes/`` (durable, atomic) *before* it enters replay and is counted;
+* **replay** (:class:`~wildwalk.replay.ReplayBuffer`) samples n-step batches;
+* the **rate limiter** lets the learner (this process's main thread) take a gradient step only while
+  ``sgd_steps < ratio × env_steps``; actors never wait unless ``replay.actors_wait`` (simulation) is set.
+
+The learner checkpoints every ``checkpoint_interval_s`` and at exit (also on Ctrl-C / SIGTERM). ``resume=True``
+rebuilds replay and the env-step count from ``episodes/`` (every episode ever collected — including those after
+the last checkpoint) and the learner and its SGD-step count from the newest checkpoint.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import json
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from wildwalk.actor import Actor
+from wildwalk.config import RunConfig
+from wildwalk.envs import make_env
+from wildwalk.errors import WildwalkError
+from wildwalk.replay import EpisodeStore, RateLimiter, ReplayBuffer
+from wildwalk.training.checkpoint import CheckpointDir
+from wildwalk.training.evaluation import episode_row
+from wildwalk.training.metrics import MetricsLogger, read_metrics
+from wildwalk.training.progress import TrainingProgress
+from wildwalk.types import Episode
+
+CHECKPOINT_FORMAT = 1
+
+
+@dataclasses.dataclass(frozen=True)
+class RunPaths:
+    """The run directory layout (design.md's contract)."""
+
+    root: Path
+
+    @property
+    def config(self) -> Path:
+        return self.root / "config.json"
+
+    @property
+    def metrics(self) -> Path:
+        return self.root / "metrics.jsonl"
+
+    @property
+    def checkpoints(self) -> Path:
+        return self.root / "checkpoints"
+
+    @property
+    def episodes(self) -> Path:
+        return self.root / "episodes"
+
+
+def build_env(config: RunConfig, seed: int, context: str | None = None):
+    t = config.train
+    kwargs: dict[str, Any] = {}
+    if t.env == "op3-court":
+        kwargs["config"] = config.task
+    return make_env(t.env, agent=t.agent, seed=seed, location=t.location, context=context or t.context, **kwargs)
+
+
+def build_agent(config: RunConfig, env):
+    from wildwalk.agents.dmpo.agent import DMPOAgent  # JAX: imported only when an agent is built
+
+    return DMPOAgent(config.dmpo, env.observation_space, env.action_space, seed=config.train.seed)
+
+
+def is_training_episode(episode: Episode) -> bool:
+    """Counted as collected experience (and so as env steps for the rate limiter)."""
+    return not episode.info.get("eval", False)
+
+
+def load_learner_state(learner, state: dict, path: Path) -> None:
+    """Restore the learner from a checkpoint, or say clearly which file does not fit these networks."""
+    try:
+        learner.load_state_dict(state["learner"])
+    except (ValueError, KeyError, TypeError) as exc:
+        raise WildwalkError(f"checkpoint {path} does not match this run's networks "
+                            f"(config.json or the code changed?): {exc}") from exc
+
+
+class LearnerWeights:
+    """The actors' weights source: the learner's latest actor-side parameters, read under the learner's lock
+    (a learner step donates its old buffers, so weights must never be read mid-step)."""
+
+    def __init__(self, learner, lock: threading.Lock):
+        self._learner, self._lock = learner, lock
+
+    def get_weights(self) -> tuple[int, Any]:
+        with self._lock:
+            return self._learner.get_weights()
+
+
+class InlineRunner:
+    def __init__(self, config: RunConfig, run_dir: str | Path, resume: bool = False, quiet: bool = False):
+        self.config = config
+        self.paths = RunPaths(Path(run_dir))
+        self.resume = resume
+        self.quiet = quiet
+        self._prepare_run_dir()
+
+        t, r, d = config.train, config.replay, config.dmpo
+        self.store = EpisodeStore(self.paths.episodes, compress=r.compress_episodes)
+        self.replay = ReplayBuffer(r.capacity_steps, n_step=d.n_step, discount=d.discount, seed=t.seed)
+        self.envs = [build_env(config, seed=t.seed * 1000 + i) for i in range(t.actors)]
+        self.agent = build_agent(config, self.envs[0])
+        self._learner_lock = threading.Lock()
+        self.weights = LearnerWeights(self.agent.learner, self._learner_lock)
+        self.checkpoints = CheckpointDir(self.paths.checkpoints)
+
+        env_steps, sgd_steps, self._episodes, self._time_offset = self._restore()
+        self.limiter = RateLimiter(r.sgd_per_env_step, r.min_replay_steps, r.actors_wait, env_steps, sgd_steps)
+        self.metrics = MetricsLogger(self.paths.root)
+        self.progress: TrainingProgress | None = None
+        self._start = time.monotonic()
+        self._collect_done = threading.Event()  # target reached: actors stop between episodes
+        self._abort = threading.Event()  # interrupted: actors truncate the current episode and stop
+        self._errors: list[BaseException] = []
+        eval_every = t.eval_every_steps
+        self._next_eval = (env_steps // eval_every + 1) * eval_every if eval_every else None
+        self._eval_lock = threading.Lock()
+        self._count_lock = threading.Lock()
+
+    # ------------------------------------------------------------------ set-up
+    def _prepare_run_dir(self) -> None:
+        root = self.paths.root
+        if self.resume:
+            if not self.paths.config.exists():
+                raise WildwalkError(f"--resume: {self.paths.config} does not exist (no run to resume in {root})")
+        elif self.paths.episodes.exists() and any(self.paths.episodes.iterdir()):
+            raise WildwalkError(
+                f"{root} already holds a run ({self.paths.episodes} is not empty): pass --resume to continue it "
+                "or choose another --run-dir"
+            )
+        root.mkdir(parents=True, exist_ok=True)
+        self.config.save(self.paths.config)
+
+    def _restore(self) -> tuple[int, int, int, float]:
+        """(env steps, sgd steps, episodes, elapsed seconds) for a fresh or a resumed run."""
+        if not self.resume:
+            return 0, 0, 0, 0.0
+        env_steps = episodes = 0
+        for episode in self.store.load_all():  # skips (and names) damaged files
+            if not is_training_episode(episode):
+                continue
+            env_steps += len(episode)
+            episodes += 1
+            if not episode.info.get("invalid", False):
+                self.replay.insert(episode)
+        sgd_steps = 0
+        found = self.checkpoints.load_latest()
+        if found is not None:
+            state, path = found
+            load_learner_state(self.agent.learner, state, path)
+            sgd_steps = int(state["counters"]["sgd_steps"])
+            self.replay._rng.bit_generator.state = json.loads(state["replay_rng"])
+        rows = read_metrics(self.paths.metrics)
+        elapsed = max((row.get("time", 0.0) or 0.0 for row in rows), default=0.0)
+        return env_steps, sgd_steps, episodes, float(elapsed)
+
+    # ------------------------------------------------------------------ helpers
+    def elapsed(self) -> float:
+        """Seconds of training, continued across resumes (the ``time`` field of metrics rows)."""
+        return self._time_offset + time.monotonic() - self._start
+
+    def checkpoint(self) -> Path:
+        with self._learner_lock:
+            state = {
+                "format": CHECKPOINT_FORMAT,
+                "learner": self.agent.learner.state_dict(),
+                "counters": {
+                    "env_steps": self.limiter.env_steps,
+                    "sgd_steps": self.limiter.sgd_steps,
+                    "episodes": self._episodes,
+                },
+                "replay_rng": json.dumps(self.replay._rng.bit_generator.state),
+                "time": self.elapsed(),
+            }
+            return self.checkpoints.save(state, step=self.limiter.sgd_steps)
+
+    # ------------------------------------------------------------------ actor side
+    def _collect(self, episode: Episode, evaluation: bool = False) -> None:
+        """An episode's way in: disk first (nothing lost), then replay and the counters, then the logs."""
+        episode.info["eval"] = evaluation
+        self.store.write(episode)
+        row = {**episode_row(episode), "time": self.elapsed(), "eval": evaluation}
+        if evaluation:
+            row.update(env_steps=self.limiter.env_steps, sgd_steps=self.limiter.sgd_steps)
+            self.metrics.write(row, tb_prefix="eval", tb_step=self.limiter.env_steps)
+            return
+        if not episode.info.get("invalid", False):
+            self.replay.insert(episode)
+        with self._count_lock:
+            self.limiter.add_env_steps(len(episode))
+            self._episodes += 1
+            env_steps, episodes = self.limiter.env_steps, self._episodes
+        row.update(env_steps=env_steps, sgd_steps=self.limiter.sgd_steps, episodes=episodes)
+        self.metrics.write(row, tb_prefix="train", tb_step=env_steps)
+        if self.progress is not None:
+            self.progress.episode(row["episode_return"])
+        if env_steps >= self.config.train.steps:
+            self._collect_done.set()
+
+    def _eval_due(self) -> bool:
+        with self._eval_lock:
+            if self._next_eval is None or self.limiter.env_steps < self._next_eval:
+                return False
+            every = self.config.train.eval_every_steps
+            self._next_eval = (self.limiter.env_steps // every + 1) * every
+            return True
+
+    def _actor_loop(self, index: int) -> None:
+        t = self.config.train
+        env = self.envs[index]
+        actor = Actor(env, self._make_policy(), self.weights, actor_id=index, seed=t.seed * 1000 + index,
+                      location=t.location or getattr(env.unwrapped, "location", None))
+        try:
+            while not (self._collect_done.is_set() or self._abort.is_set()):
+                if not self.limiter.wait_for_actor(timeout=0.5):
+                    continue
+                if index == 0 and self._eval_due():
+                    for _ in range(t.eval_episodes):
+                        self._collect(actor.run_episode(deterministic=True, stop=self._abort), evaluation=True)
+                    continue
+                self._collect(actor.run_episode(stop=self._abort))
+        except BaseException as exc:  # noqa: BLE001 — reported by the learner thread, which stops the run
+            self._errors.append(exc)
+
+    def _make_policy(self):
+        with self._learner_lock:
+            return self.agent.make_policy()
+
+    # ------------------------------------------------------------------ learner side
+    def run(self) -> dict[str, Any]:
+        """Train until ``train.steps`` env steps are collected and the learner has taken every step it is owed."""
+        t = self.config.train
+        self.progress = TrainingProgress(t.steps, start_steps=self.limiter.env_steps, quiet=self.quiet,
+                                         log_every_s=t.log_every_s)
+        if self.resume:
+            self.progress.log(f"resumed {self.paths.root}: {self.limiter.env_steps:,} env steps from "
+                              f"{len(self.store)} episode files, {self.limiter.sgd_steps:,} SGD steps from the "
+                              "last checkpoint")
+        if self.limiter.env_steps >= t.steps:
+            self._collect_done.set()
+        threads = [threading.Thread(target=self._actor_loop, args=(i,), name=f"actor-{i}", daemon=True)
+                   for i in range(t.actors)]
+        for th in threads:
+            th.start()
+        last_ckpt = last_log = time.monotonic()
+        log_sgd, log_env, sums, count = self.limiter.sgd_steps, self.limiter.env_steps, {}, 0
+        interrupted = False
+        try:
+            while True:
+                if self._errors:
+                    raise self._errors[0]
+                done_collecting = self._collect_done.is_set() and not any(th.is_alive() for th in threads)
+                owed = self.limiter.sgd_steps < self.limiter.allowed_sgd_steps()
+                if done_collecting and (not owed or not self.replay.num_steps):
+                    break
+                if self.replay.num_steps and self.limiter.acquire_sgd_step(timeout=0.1):
+                    batch = self.replay.sample(self.config.dmpo.batch_size)
+                    with self._learner_lock:
+                        learner_metrics = self.agent.learner.step(batch)
+                    for k, v in learner_metrics.items():
+                        sums[k] = sums.get(k, 0.0) + v
+                    count += 1
+                elif not self.replay.num_steps:
+                    time.sleep(0.05)
+                now = time.monotonic()
+                self.progress.update(self.limiter.env_steps, self.limiter.sgd_steps)
+                if now - last_log >= t.log_every_s:
+                    self._log_learner(sums, count, now - last_log, log_env, log_sgd)
+                    log_sgd, log_env, sums, count, last_log = self.limiter.sgd_steps, self.limiter.env_steps, {}, 0, now
+                if now - last_ckpt >= t.checkpoint_interval_s:
+                    self.checkpoint()
+                    last_ckpt = now
+        except KeyboardInterrupt:
+            interrupted = True
+        finally:
+            # interrupted or failed: truncate the episodes in flight (they are still stored); else let them end
+            (self._abort if interrupted or self._errors else self._collect_done).set()
+            self.limiter.close()
+            for th in threads:
+                th.join()
+            if count:
+                self._log_learner(sums, count, time.monotonic() - last_log, log_env, log_sgd)
+            path = self.checkpoint()
+            self.progress.close()
+            self.progress.log(f"checkpoint {path} ({self.limiter.env_steps:,} env steps, "
+                              f"{self.limiter.sgd_steps:,} SGD steps)")
+            self.metrics.close()
+            for env in self.envs:
+                env.close()
+        if self._errors:
+            raise self._errors[0]
+        return {"env_steps": self.limiter.env_steps, "sgd_steps": self.limiter.sgd_steps,
+                "episodes": self._episodes, "interrupted": interrupted, "time": self.elapsed()}
+
+    def _log_learner(self, sums: dict, count: int, dt: float, env0: int, sgd0: int) -> None:
+        row = {f"{k}": v / count for k, v in sums.items()} if count else {}
+        row.update(
+            learner=True,
+            env_steps=self.limiter.env_steps,
+            sgd_steps=self.limiter.sgd_steps,
+            time=self.elapsed(),
+            env_steps_per_s=(self.limiter.env_steps - env0) / dt if dt > 0 else 0.0,
+            sgd_steps_per_s=(self.limiter.sgd_steps - sgd0) / dt if dt > 0 else 0.0,
+            replay_steps=self.replay.num_steps,
+        )
+        self.metrics.write(row, tb_prefix="learner", tb_step=self.limiter.env_steps)
