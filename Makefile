@@ -16,6 +16,7 @@ $(STAMP): pyproject.toml requirements.lock
 	$(PYTHON) -m venv $(VENV)
 	$(PY) -m pip install --quiet --upgrade pip
 	$(PY) -m pip install --quiet -c requirements.lock -e '.[test]'
+	@bash scripts/link_ros_python.sh $(VENV)
 	touch $(STAMP)
 
 install: $(STAMP)

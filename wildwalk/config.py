@@ -108,6 +108,17 @@ class RunConfig:
     task: TaskConfig = dataclasses.field(default_factory=TaskConfig)
     sim: Any = dataclasses.field(default_factory=lambda: SimConfig() if SimConfig is not None else None)
 
+    def __post_init__(self) -> None:
+        # train.location / train.context name a place and a context the simulator must know
+        if self.sim is not None and self.train.env == "op3-court":
+            for name in ("location", "context"):
+                value = getattr(self.train, name)
+                if value is not None and hasattr(self.sim, name):
+                    try:
+                        dataclasses.replace(self.sim, **{name: value})
+                    except ConfigError as exc:
+                        raise ConfigError(f"train.{name}", value, exc.allowed) from None
+
     # ------------------------------------------------------------------ JSON
     def to_dict(self) -> dict:
         return {

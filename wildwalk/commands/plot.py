@@ -23,12 +23,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def _smooth(y: np.ndarray, window: int) -> np.ndarray:
-    if window <= 1 or len(y) < 2:
-        return y
-    window = min(window, len(y))
-    kernel = np.ones(window) / window
-    padded = np.concatenate([np.full(window - 1, y[0]), y])
-    return np.convolve(padded, kernel, mode="valid")
+    """Trailing mean of the last ``window`` episodes (fewer at the start, so the curve begins at the data)."""
+    c = np.concatenate([[0.0], np.cumsum(y, dtype=np.float64)])
+    i = np.arange(1, len(y) + 1)
+    lo = np.maximum(0, i - max(window, 1))
+    return (c[i] - c[lo]) / (i - lo)
 
 
 def _experiment_hours(rows: list[dict]) -> tuple[np.ndarray, str]:

@@ -14,7 +14,7 @@ sho_pitch      L: arm back / R: arm forward            (-0.785, 0.785)          
 sho_roll       L: arm down to body / R: arm up         (0.00, 0.80)                (-0.80, 0.00)
 elbow          L: forearm out / R: forearm in          (-0.80, 0.20)               (-0.20, 0.80)
 hip_yaw        toe inwards                             (-0.30, 0.30)               (-0.30, 0.30)
-hip_roll       foot moves -y (L inwards, R outwards)   (-0.40, 0.10)  [2]          (-0.10, 0.40)
+hip_roll       foot moves -y (L inwards, R outwards)   (-0.40, 0.00)  [2]          (0.00, 0.40)
 hip_pitch      L: leg back / R: leg forward            (-1.57, 0.45)  [3]          (-0.45, 1.57)
 knee           L: flex / R: extend                     (-0.20, 2.00)               (-2.00, 0.20)
 ank_pitch      L: toes up / R: toes down               (-0.25, 1.109)              (-1.109, 0.25)
@@ -25,15 +25,18 @@ Notes where the published numbers were changed:
 
 [1] head_tilt: DeepMind's (-0.79, -0.157) keeps the head always looking down (they pushed a ball); the sign
     matches the model (negative = down) but it excludes the walk-ready head angle 0.0, so the upper bound is 0.0.
-[2] hip_roll: DeepMind's (-0.4, -0.1) excludes the walk-ready hip roll (-0.04) in either sign convention; we read
-    it as "up to 0.4 rad abduction, up to 0.1 rad adduction" (model: left + = adduction). The feet may touch at
-    full adduction with straight legs; in simulation they collide like the real feet, nothing interpenetrates.
-[3] hip_pitch (and knee, ankle on the right): the model's left and right pitch axes point in opposite directions,
-    so the left range is DeepMind's negated and the right range is DeepMind's as published (flexion positive).
+[2] hip_roll: DeepMind's (-0.4, -0.1), read in the model's sign (left + = adduction; the other sign would keep the
+    legs always crossed), keeps the legs spread by at least 0.1 rad, which excludes the walk-ready hip roll -0.04.
+    We allow abduction up to 0.4 rad and no adduction past straight (0.0): in simulation the feet then keep a
+    1.5 cm gap (walk-ready legs, both hips at 0.0), while 0.1 rad adduction would make them overlap by 1.2 cm.
+    (With both hips yawed fully in or out the feet can still touch; foot-foot contact is simulated.)
+[3] hip_pitch: the model's left hip pitch is positive backwards (extension) while DeepMind's interval is
+    flexion-positive, so the left interval is theirs negated (the walk-ready flexion -0.56 is then inside).
+    Knee and ankle pitch match DeepMind's sign on the left as published.
 
-Right-side ranges mirror the left by the model's axes: where the right joint's axis is the left's negated
-(pitch joints, shoulder roll in effect, elbow), the interval is negated; where the axis is the same and the motion
-is mirror-symmetric about the sagittal plane (hip roll), the interval is negated too; symmetric intervals stay.
+Right-side ranges mirror the left: every right joint axis in the model is the mirror image (y -> -y) of its left
+counterpart, and a reflection reverses the sense of rotation, so the mirrored motion of left angle q is right angle
+-q (the walk-ready pose shows it: hip pitch -0.56 / +0.56). Each right interval is therefore the left one negated.
 
 The whole walk-ready pose (ROBOTIS page 9) lies inside these ranges. The stand-up motions (pages 122 and 123) do
 NOT: their arms swing to ±1.6-2.1 rad at the shoulders and the knees fold to ±2.46 rad to push the body up. They
@@ -59,13 +62,13 @@ _RANGES: dict[str, tuple[float, float]] = {
     "r_sho_roll": (-0.8, 0.0),
     "r_el": (-0.2, 0.8),
     "l_hip_yaw": (-0.3, 0.3),
-    "l_hip_roll": (-0.4, 0.1),
+    "l_hip_roll": (-0.4, 0.0),
     "l_hip_pitch": (-1.57, 0.45),
     "l_knee": (-0.2, 2.0),
     "l_ank_pitch": (-0.25, 1.109),
     "l_ank_roll": (-0.4, 0.4),
     "r_hip_yaw": (-0.3, 0.3),
-    "r_hip_roll": (-0.1, 0.4),
+    "r_hip_roll": (0.0, 0.4),
     "r_hip_pitch": (-0.45, 1.57),
     "r_knee": (-2.0, 0.2),
     "r_ank_pitch": (-1.109, 0.25),

@@ -63,8 +63,9 @@ class SimConfig:
             raise ConfigError("location", self.location, " | ".join(LOCATIONS))
         if self.context not in CONTEXTS:
             raise ConfigError("context", self.context, " | ".join(CONTEXTS))
-        if not (0 < self.timestep <= 0.01) or abs(round(CONTROL_DT / self.timestep) * self.timestep - CONTROL_DT) > 1e-9:
-            raise ConfigError("timestep", self.timestep, "a value <= 0.01 s dividing 0.05 s (0.005, 0.0025, 0.002, ...)")
+        steps = CONTROL_DT / self.timestep if self.timestep > 0 else 0.5
+        if not (0 < self.timestep <= 0.01 and abs(steps - round(steps)) < 1e-6):
+            raise ConfigError("timestep", self.timestep, "seconds <= 0.01 dividing 0.05 (0.005, 0.0025, 0.002, ...)")
         if not (0 <= self.latency_s < CONTROL_DT):
             raise ConfigError("latency_s", self.latency_s, f"seconds in [0, {CONTROL_DT})")
         if self.court_size is not None and (
@@ -171,6 +172,15 @@ class SimOP3:
             self._renderer = None
 
     # ----- simulator only --------------------------------------------------------------------------------------
+    def seed(self, seed: int | None) -> None:
+        """PRIVILEGED (simulator only). Restart the random streams (textures, start poses, sensor noise, this
+        robot's gyro bias) from ``seed``; the following ``new_episode(teleport=True)`` then matches the first
+        episode of ``SimOP3(config, seed)`` without rebuilding the model."""
+        self._rng = np.random.default_rng(seed)
+        noise = self.config.sensor_noise
+        self._gyro_bias = self._rng.normal(0, self.config.gyro_bias_std, 3) if noise else np.zeros(3)
+        self._filter.reset()
+
     def new_episode(self, teleport: bool) -> SensorFrame:
         """PRIVILEGED (simulator only). Draw new floor/wall textures and light; if ``teleport``, place the robot at
         a random position and heading clear of the walls, standing in walk-ready, and let it settle."""
@@ -294,7 +304,10 @@ class SimOP3:
         raise RuntimeError("no start position clear of the walls; court too small for start_margin")
 
     def _reset_state(self, pos: np.ndarray, quat: np.ndarray) -> None:
+        """Put the robot at rest at a pose; the clock keeps running (frame times are monotonic, as on hardware)."""
+        now = self.data.time
         mujoco.mj_resetData(self.model, self.data)
+        self.data.time = now
         self.data.qpos[0:3] = pos
         self.data.qpos[3:7] = quat
         self.data.qpos[7:] = WALK_READY - self._offsets

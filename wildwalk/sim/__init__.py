@@ -1,8 +1,8 @@
 """The simulated world: the OP3 model, the walled court, its randomised appearance, and fast headless rendering.
 
-Importing this package selects headless rendering before MuJoCo is first imported, because MuJoCo picks its
-OpenGL backend once, at import: EGL (Mesa's llvmpipe on a CPU-only machine) unless the user chose otherwise, and
-``LP_NUM_THREADS=0`` so that llvmpipe renders on the calling thread instead of spawning one thread per core —
+Importing this package sets the defaults for headless rendering: ``MUJOCO_GL=egl`` (Mesa's llvmpipe on a CPU-only
+machine; :mod:`wildwalk.sim.render` honours it even if MuJoCo was imported first) unless the user chose otherwise,
+and ``LP_NUM_THREADS=0`` so that llvmpipe renders on the calling thread instead of spawning one thread per core —
 the 64×64 frames are too small to gain from threads, and many simulated robots run side by side.
 """
 

@@ -170,8 +170,8 @@ def build_world(
         mat.textures = textures[:-1]  # the last member is the count mjNTEXROLE
 
     world = spec.worldbody
-    floor = world.add_geom(name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE, size=[layout.half_x, layout.half_y, PLANE_GRID],
-                           material="floor_mat", group=0)
+    floor = world.add_geom(name="floor", type=mujoco.mjtGeom.mjGEOM_PLANE,
+                           size=[layout.half_x, layout.half_y, PLANE_GRID], material="floor_mat", group=0)
     floor.contype, floor.conaffinity = FLOOR_BIT, 0
     margin = location.room_margin
     rx, ry = layout.half_x + margin, layout.half_y + margin
@@ -268,5 +268,6 @@ def randomize_appearance(world: World, rng: np.random.Generator) -> dict[str, ob
     direction[2] = -abs(direction[2]) - 0.2
     model.light_dir[world.main_light] = direction / np.linalg.norm(direction)
     model.vis.headlight.ambient[:] = loc.ambient * rng.uniform(1 - j, 1 + j)
-    return {"floor_pattern": floor_pattern, "wall_pattern": wall_pattern, "floor_repeat": repeat, "wall_repeat": wall_repeat,
+    return {"floor_pattern": floor_pattern, "wall_pattern": wall_pattern, "floor_repeat": repeat,
+            "wall_repeat": wall_repeat,
             "light_intensity": intensity}

@@ -7,14 +7,28 @@ buffer, and can re-upload textures that :func:`wildwalk.sim.arena.randomize_appe
 
 from __future__ import annotations
 
+import os
+
 import numpy as np
 
-import wildwalk.sim  # noqa: F401  (headless GL before mujoco)
+import wildwalk.sim  # noqa: F401  (sets MUJOCO_GL=egl and LP_NUM_THREADS=0 unless the user chose otherwise)
 import mujoco  # noqa: E402
-from mujoco import gl_context  # noqa: E402
 
 _OFF_FLAGS = (mujoco.mjtRndFlag.mjRND_SHADOW, mujoco.mjtRndFlag.mjRND_REFLECTION, mujoco.mjtRndFlag.mjRND_SKYBOX,
               mujoco.mjtRndFlag.mjRND_FOG, mujoco.mjtRndFlag.mjRND_HAZE)  # fmt: skip
+
+
+def _gl_context_class():
+    """The OpenGL context class for ``MUJOCO_GL``, chosen now rather than when mujoco was first imported (which
+    may have happened before wildwalk.sim set the default, e.g. under pytest), so import order does not matter."""
+    backend = os.environ.get("MUJOCO_GL", "egl").lower()
+    if backend == "egl":
+        from mujoco.egl import GLContext
+    elif backend == "osmesa":
+        from mujoco.osmesa import GLContext
+    else:
+        from mujoco.gl_context import GLContext
+    return GLContext
 
 
 class Renderer:
@@ -23,7 +37,7 @@ class Renderer:
     def __init__(self, model: mujoco.MjModel, max_geom: int = 200):
         self._model = model
         width, height = model.vis.global_.offwidth, model.vis.global_.offheight
-        self._gl = gl_context.GLContext(width, height)
+        self._gl = _gl_context_class()(width, height)
         self._gl.make_current()
         self._context = mujoco.MjrContext(model, mujoco.mjtFontScale.mjFONTSCALE_100)
         mujoco.mjr_setBuffer(mujoco.mjtFramebuffer.mjFB_OFFSCREEN, self._context)
@@ -46,7 +60,7 @@ class Renderer:
             mujoco.mjr_uploadTexture(self._model, self._context, int(tex))
 
     def render(self, data: mujoco.MjData, camera: str | int, width: int = 64, height: int = 64) -> np.ndarray:
-        """A new (height, width, 3) uint8 image from ``camera`` at the state in ``data`` (kinematics must be current)."""
+        """A new (height, width, 3) uint8 image from ``camera`` at the state in ``data`` (kinematics current)."""
         cam_id = camera if isinstance(camera, int) else self._model.camera(camera).id
         self._camera.fixedcamid = cam_id
         self._gl.make_current()

@@ -36,7 +36,9 @@ class ActionScaler:
 
     def __call__(self, action: np.ndarray) -> np.ndarray:
         a = np.clip(np.asarray(action, dtype=np.float64), -1.0, 1.0)
-        return np.where(a >= 0, self.center + a * (self.upper - self.center), self.center + a * (self.center - self.lower))
+        above = self.center + a * (self.upper - self.center)
+        below = self.center + a * (self.center - self.lower)
+        return np.where(a >= 0, above, below)
 
     def inverse(self, targets: np.ndarray) -> np.ndarray:
         """The action that commands ``targets`` (clipped into range): for scripted motions and tests."""
@@ -47,7 +49,7 @@ class ActionScaler:
 
 
 class ExponentialFilter:
-    """u_t = α u_{t−1} + (1 − α) x_t, started from a given state (the measured joint positions at episode start)."""
+    """u_t = α u_{t−1} + (1 − α) x_t, started from a given state (measured joint positions at episode start)."""
 
     def __init__(self, alpha: float, size: int):
         if not 0.0 <= alpha < 1.0:

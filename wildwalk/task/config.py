@@ -42,7 +42,7 @@ class TaskConfig:
     max_episode_steps: int = 1000  # 50 s at 20 Hz
 
     # --- actions ---
-    action_filter: float = 0.64  # u_t = α u_{t−1} + (1 − α) a_t at 20 Hz; same 112 ms time constant as 0.8 at 40 Hz
+    action_filter: float = 0.64  # u_t = α u_{t−1} + (1 − α) a_t at 20 Hz: the 112 ms time constant of 0.8@40 Hz
 
     # --- resets ---
     reset_mode: str = "standup"  # "standup": reset-free, get up where it fell; "teleport": simulator reset

@@ -37,14 +37,13 @@ anew, experiment clock at zero — so seeded resets are reproducible.
 ``info`` keys: ``reward_terms`` (velocity, upright, turning), ``velocity_estimate`` (3,), ``heading_change``,
 ``inclination``, ``experiment_time``, ``sensor_fault`` (None or a reason: NaN / frozen / clock stalled — the
 episode is truncated and must not be learned from), after reset ``standup`` (the stand-up report or None), and
-on a simulator ``eval`` = {forward_speed (true, m/s along the true heading), position (3,), fell,
-wall_contact, experiment_time} (PRIVILEGED).
+on a simulator ``eval`` = {forward_speed (true, m/s along the true heading), position (3,), yaw (true heading),
+fell, wall_contact, experiment_time} (PRIVILEGED).
 """
 
 from __future__ import annotations
 
 import collections
-import dataclasses
 import math
 from typing import Any, Protocol, runtime_checkable
 
@@ -160,19 +159,14 @@ class OP3CourtEnv(gymnasium.Env):
     # ------------------------------------------------------------------ gymnasium API
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
         super().reset(seed=seed)
-        report: StandUpReport | None = None
-        fresh = seed is not None or self._needs_fresh_start
-        if fresh:
-            # A new experiment: re-seed the robot's randomness and place it anew (simulator), clock at zero.
-            robot_seed = seed if seed is not None else self._initial_seed
-            frame = self._start_fresh(robot_seed)
+        if seed is not None or self._needs_fresh_start:
+            # A new experiment: (re-seeded and) placed anew on a simulator, stood up if down on hardware; clock at 0.
+            frame, report = self._start_fresh(seed)
             self.clock.reset()
             self._needs_fresh_start = False
         else:
             self.clock.pause()
-            frame = self._start_next()
-            if isinstance(frame, StandUpReport):
-                report, frame = frame, frame.frame
+            frame, report = self._start_next()
         self.clock.observe(frame.time)
 
         self._steps = 0
@@ -234,14 +228,13 @@ class OP3CourtEnv(gymnasium.Env):
         self._closed = True
 
     # ------------------------------------------------------------------ resets
-    def _start_fresh(self, seed: int | None) -> SensorFrame:
+    def _start_fresh(self, seed: int | None) -> tuple[SensorFrame, StandUpReport | None]:
         if self._sim is None:  # a real robot: it is where it is; stand it up if it is down
-            frame = self.robot.observe()
-            report = self._standup.recover(self.robot, frame)
-            return report.frame
+            report = self._standup.recover(self.robot, self.robot.observe())
+            return report.frame, (report if report.attempts else None)
         if seed is not None:
             self._reseed(seed)
-        return self._sim.new_episode(teleport=True)  # PRIVILEGED simulator reset
+        return self._sim.new_episode(teleport=True), None  # PRIVILEGED simulator reset
 
     def _reseed(self, seed: int) -> None:
         """Re-seed the simulated robot's randomness (textures, start poses, sensor noise) for a reproducible
@@ -256,24 +249,24 @@ class OP3CourtEnv(gymnasium.Env):
             self.robot = type(self.robot)(config, seed=seed)
             self._sim = self.robot
 
-    def _start_next(self) -> SensorFrame | StandUpReport:
-        frame = self.robot.observe()
+    def _start_next(self) -> tuple[SensorFrame, StandUpReport | None]:
+        """The reset between episodes of one experiment: reset-free (stand up if fallen, stay put) or teleport."""
         if self.config.reset_mode == "teleport" and self._sim is not None:
-            return self._sim.new_episode(teleport=True)  # PRIVILEGED simulator reset
-        report = None
-        if self._last_terminated or not frame.is_finite() or termination.fallen(
-            up_z(frame.orientation), self.config.standup_upright_inclination
-        ):
-            report = self._standup.recover(self.robot, frame)
+            return self._sim.new_episode(teleport=True), None  # PRIVILEGED simulator reset
+        frame = self.robot.observe()
+        down = not frame.is_finite() or termination.fallen(up_z(frame.orientation),
+                                                          self.config.standup_upright_inclination)
+        if not (self._last_terminated or down):
+            if self._sim is not None:
+                frame = self._sim.new_episode(teleport=False)  # new textures; the robot stays where it is
+            return frame, None
+        report = self._standup.recover(self.robot, frame)
+        if self._sim is not None:
+            # A robot that did not get up in time is teleported: on hardware a person would help it up.
+            frame = self._sim.new_episode(teleport=not report.success)
+        else:
             frame = report.frame
-            if not report.success and self._sim is not None:
-                # On hardware a person helps the robot up; the simulator's stand-in is a teleport.
-                frame = self._sim.new_episode(teleport=True)
-        if self._sim is not None and (report is None or report.success):
-            frame = self._sim.new_episode(teleport=False)  # new textures, robot left where it is
-        if report is not None:
-            return dataclasses.replace(report, frame=frame)
-        return frame
+        return frame, report
 
     # ------------------------------------------------------------------ observation pieces
     def _entry(self, frame: SensorFrame, command: np.ndarray, velocity: np.ndarray) -> dict[str, np.ndarray]:
@@ -329,6 +322,7 @@ class OP3CourtEnv(gymnasium.Env):
         return {
             "forward_speed": float(vel[0] * math.cos(yaw) + vel[1] * math.sin(yaw)),
             "position": np.asarray(pos, dtype=np.float64).copy(),
+            "yaw": float(yaw),
             "fell": bool(termination.fallen(true_up, self.config.max_inclination)),
             "wall_contact": bool(self._sim.wall_contact()),
             "experiment_time": float(self.clock.elapsed),

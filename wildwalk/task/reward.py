@@ -1,17 +1,19 @@
 """The reward: pure functions of sensor-derived quantities (estimated velocity, gravity direction, heading change).
 
-    r = w_velocity · clip(v_forward, 0, v_max)                      velocity: paid for forward motion only
-      + w_upright  · clip((up_z − cos θ_max) / (1 − cos θ_max), 0, 1)  upright: 1 vertical, 0 at the fall threshold
-      − w_turning  · (1 − cos Δψ_500ms)                              no turning: ≈ Δψ²/2, small turns nearly free
+    r = w_velocity · clip(v_forward, 0, v_max)                       velocity: paid for forward motion only
+      + w_upright  · clip((up_z − cos θ_max) / (1 − cos θ_max), 0, 1)   upright: 1 vertical, 0 at the threshold
+      − w_turning  · (1 − cos Δψ_500ms)                               no turning: ≈ Δψ²/2, small turns ~free
 
 Why these weights (defaults in :class:`wildwalk.task.config.TaskConfig`):
 
-- ``w_velocity = 1.5`` per m/s, clipped at 0.5 m/s. The OP3's stock walking gait does about 0.2-0.3 m/s, which
-  then earns 0.30-0.45 per step; with the upright term a good straight walk lands near 0.4-0.55 per step — the
-  order of the 0.408 per step the paper's real robot earned with its final policy. Negative (backward) velocity
-  earns nothing rather than a penalty, as in the paper ("paid for positive forward velocity"): the no-slip
-  estimate is noisy and a penalty would mostly punish sway. The clip bounds what a spurious estimate (a foot that
-  slips, or kicks in the air) can pay.
+- ``w_velocity = 1.5`` per m/s, clipped at 0.5 m/s. An OP3 walking briskly, 0.2-0.3 m/s (roughly half its
+  height per second), then earns 0.30-0.45 per step; with the upright term a good straight walk lands near
+  0.4-0.55 per step — the order of the 0.408 per step the paper's real robot earned with its final policy.
+  (Measured in simulation: a scripted open-loop gait at 0.10-0.13 m/s earns 0.25-0.29 per step, standing still
+  0.10 — ``python -m wildwalk.task.velocity_eval --walk``.) Negative (backward) velocity earns nothing rather
+  than a penalty, as in the paper ("paid for positive forward velocity"): the no-slip estimate is noisy and a
+  penalty would mostly punish sway. The clip bounds what a spurious estimate (a foot that slips, or kicks in the
+  air) can pay.
 - ``w_upright = 0.1``: standing still must pay clearly less than walking (0.1 against ≈ 0.4) or the agent settles
   for standing, but more than lying (0). It is the first thing a random policy can learn (the paper's robot first
   learned to stay up), and it keeps each step of a surviving episode positive so that not falling is worth it.

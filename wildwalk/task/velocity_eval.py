@@ -6,7 +6,11 @@ rolls, at incommensurate frequencies. The estimate (from encoders, the orientati
 frames only) is compared with the PRIVILEGED true displacement of the torso over each 50 ms control step, rotated
 into the true heading frame — the same average-over-the-step quantity the estimate measures.
 
-Run:  python -m wildwalk.task.velocity_eval [--seconds 10] [--seed 0] [--no-noise]
+:func:`measure_walk` does the same while the robot walks with a scripted open-loop gait (feet lift, swing and
+switch stance, and slip a little, as in real walking), through the whole environment, and also reports the reward
+per step of that walk next to the reward of standing still.
+
+Run:  python -m wildwalk.task.velocity_eval [--seconds 10] [--seed 0] [--no-noise] [--walk]
 """
 
 from __future__ import annotations
@@ -19,7 +23,7 @@ from typing import Any
 import numpy as np
 
 from wildwalk.robot.joint_limits import WALK_READY, clip
-from wildwalk.task.attitude import rot_z, yaw_of
+from wildwalk.task.attitude import inclination, rot_z, yaw_of
 from wildwalk.task.heading import HeadingEstimator
 from wildwalk.task.velocity import VelocityEstimator
 
@@ -28,8 +32,10 @@ L_HIP_ROLL, L_HIP_PITCH, L_KNEE, L_ANK_PITCH, L_ANK_ROLL = 9, 10, 11, 12, 13
 R_HIP_ROLL, R_HIP_PITCH, R_KNEE, R_ANK_PITCH, R_ANK_ROLL = 15, 16, 17, 18, 19
 
 
-def scripted_pose(t: float, lean: float = 0.12, squat: float = 0.15, sway: float = 0.06) -> np.ndarray:
-    """Walk-ready plus a lean (0.5 Hz), a squat (0.7 Hz) and a sideways sway (0.4 Hz), feet flat on the ground."""
+def scripted_pose(t: float, lean: float = 0.06, squat: float = 0.12, sway: float = 0.05) -> np.ndarray:
+    """Walk-ready plus a lean (0.5 Hz), a squat (0.7 Hz) and a sideways sway (0.4 Hz), feet flat on the ground.
+
+    The amplitudes keep the OP3 on its feet (torso within ~15° of vertical; larger leans topple it)."""
     q = np.array(WALK_READY)
     a = lean * math.sin(2 * math.pi * 0.5 * t)
     s = squat * 0.5 * (1 - math.cos(2 * math.pi * 0.7 * t))
@@ -45,6 +51,79 @@ def scripted_pose(t: float, lean: float = 0.12, squat: float = 0.15, sway: float
     q[L_ANK_ROLL] -= y
     q[R_ANK_ROLL] -= y
     return clip(q)
+
+
+def scripted_walk(t: float, freq: float = 2.0, sway: float = 0.08, lift: float = 0.18,
+                  swing: float = 0.08) -> np.ndarray:
+    """An open-loop gait found by a small search in simulation (≈ 0.1 m/s, nearly straight): a sideways sway on the
+    rolls shifts the weight, the unloaded leg folds (hip, knee, ankle) to lift its foot, and both hips swing a
+    quarter period out of phase with the sway so the lifted foot moves forward."""
+    q = np.array(WALK_READY)
+    p = 2 * math.pi * freq * t
+    y = sway * math.sin(p)
+    q[L_HIP_ROLL] += y
+    q[R_HIP_ROLL] += y
+    q[L_ANK_ROLL] -= y
+    q[R_ANK_ROLL] -= y
+    left, right = lift * max(0.0, math.sin(p)), lift * max(0.0, -math.sin(p))
+    q[L_HIP_PITCH] -= left
+    q[L_KNEE] += 2 * left
+    q[L_ANK_PITCH] += left
+    q[R_HIP_PITCH] += right
+    q[R_KNEE] -= 2 * right
+    q[R_ANK_PITCH] -= right
+    s = swing * math.sin(p - math.pi / 2)
+    q[L_HIP_PITCH] -= s
+    q[R_HIP_PITCH] -= s
+    q[L_ANK_PITCH] += s
+    q[R_ANK_PITCH] += s
+    return clip(q)
+
+
+def measure_walk(seconds: float = 10.0, seed: int = 0, warmup_s: float = 1.0) -> dict[str, Any]:
+    """Walk with :func:`scripted_walk` through :class:`OP3CourtEnv` (filter off so the gait is not smoothed) and
+    compare the env's velocity estimate with the true displacement; and the per-step rewards of walking and of
+    standing still (zero action = walk-ready)."""
+    from wildwalk.robot.joint_limits import JOINT_LOWER, JOINT_UPPER
+    from wildwalk.task.actions import ActionScaler
+    from wildwalk.task.config import TaskConfig
+    from wildwalk.task.env import OP3CourtEnv
+
+    env = OP3CourtEnv(agent="blind", seed=seed, config=TaskConfig(action_filter=0.0))
+    scaler = ActionScaler(JOINT_LOWER, JOINT_UPPER, WALK_READY)
+    try:
+        _, info = env.reset(seed=seed)
+        dt = env.robot.control_dt
+        prev_pos = info["eval"]["position"]
+        est, true, rewards, fell = [], [], [], False
+        for k in range(int((seconds + warmup_s) / dt)):
+            _, reward, terminated, truncated, info = env.step(scaler.inverse(scripted_walk(k * dt)).astype(np.float32))
+            ev = info["eval"]  # PRIVILEGED: ground truth for the comparison only
+            if k * dt >= warmup_s:
+                est.append(info["velocity_estimate"])
+                true.append(rot_z(ev["yaw"]).T @ ((ev["position"] - prev_pos) / dt))
+                rewards.append(reward)
+            prev_pos = ev["position"]
+            if terminated or truncated:
+                fell = bool(terminated)
+                break
+        _, info = env.reset()
+        stand = [env.step(np.zeros(20, np.float32))[1] for _ in range(int(seconds / dt))]
+    finally:
+        env.close()
+    est, true = np.array(est), np.array(true)
+    err = est - true
+    return {
+        "seconds": seconds,
+        "fell": fell,
+        "true_mean_forward_speed": round(float(true[:, 0].mean()), 4),
+        "estimated_mean_forward_speed": round(float(est[:, 0].mean()), 4),
+        "rms_error": np.sqrt(np.mean(err**2, axis=0)).round(4).tolist(),
+        "rms_true": np.sqrt(np.mean(true**2, axis=0)).round(4).tolist(),
+        "correlation": [round(float(np.corrcoef(est[:, i], true[:, i])[0, 1]), 3) for i in range(3)],
+        "reward_per_step_walking": round(float(np.mean(rewards)), 4),
+        "reward_per_step_standing": round(float(np.mean(stand[int(warmup_s / dt):])), 4),
+    }
 
 
 def measure_velocity_error(seconds: float = 10.0, seed: int = 0, sensor_noise: bool = True,
@@ -63,7 +142,7 @@ def measure_velocity_error(seconds: float = 10.0, seed: int = 0, sensor_noise: b
         heading.reset(frame)
         vel.reset(frame)
         prev_pos, _ = robot.true_pose()  # PRIVILEGED: ground truth for the comparison only
-        est, true, inst = [], [], []
+        est, true, inst, max_tilt = [], [], [], 0.0
         for k in range(int(seconds / dt)):
             frame = robot.act(scripted_pose((k + 1) * dt))
             heading.update(frame)
@@ -73,6 +152,7 @@ def measure_velocity_error(seconds: float = 10.0, seed: int = 0, sensor_noise: b
             true.append(to_heading @ ((np.asarray(pos) - prev_pos) / dt))
             inst.append(to_heading @ np.asarray(robot.true_velocity()))
             prev_pos = np.asarray(pos)
+            max_tilt = max(max_tilt, inclination(quat))
     finally:
         robot.close()
     est, true, inst = np.array(est), np.array(true), np.array(inst)
@@ -85,6 +165,7 @@ def measure_velocity_error(seconds: float = 10.0, seed: int = 0, sensor_noise: b
         "mean_error": err.mean(axis=0).round(4).tolist(),
         "max_abs_error": np.abs(err).max(axis=0).round(4).tolist(),
         "correlation": [round(float(np.corrcoef(est[:, i], true[:, i])[0, 1]), 3) for i in range(3)],
+        "max_true_inclination_deg": round(math.degrees(max_tilt), 1),  # the motion must not topple the robot
         "rms_error_vs_instantaneous": np.sqrt(np.mean((est - inst) ** 2, axis=0)).round(4).tolist(),
     }
 
@@ -94,8 +175,12 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--seconds", type=float, default=10.0)
     p.add_argument("--seed", type=int, default=0)
     p.add_argument("--no-noise", action="store_true")
+    p.add_argument("--walk", action="store_true", help="the scripted gait through the env, with rewards")
     args = p.parse_args(argv)
-    print(json.dumps(measure_velocity_error(args.seconds, args.seed, sensor_noise=not args.no_noise)))
+    if args.walk:
+        print(json.dumps(measure_walk(args.seconds, args.seed)))
+    else:
+        print(json.dumps(measure_velocity_error(args.seconds, args.seed, sensor_noise=not args.no_noise)))
     return 0
 
 

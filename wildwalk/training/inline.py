@@ -62,12 +62,24 @@ class RunPaths:
         return self.root / "episodes"
 
 
+# SimConfig fields the env sets itself: location and context (from train.location / train.context, falling back to
+# the sim section's), and the camera (on exactly for the vision agent).
+_ENV_OWNED_SIM_FIELDS = ("location", "context", "camera")
+
+
 def build_env(config: RunConfig, seed: int, context: str | None = None):
+    """The run's environment; on the OP3 court with the run's task and simulator settings."""
     t = config.train
-    kwargs: dict[str, Any] = {}
-    if t.env == "op3-court":
-        kwargs["config"] = config.task
-    return make_env(t.env, agent=t.agent, seed=seed, location=t.location, context=context or t.context, **kwargs)
+    if t.env != "op3-court":
+        return make_env(t.env, seed=seed)
+    kwargs: dict[str, Any] = {"config": config.task}
+    location, context = t.location, context or t.context
+    if config.sim is not None:
+        sim = dataclasses.asdict(config.sim)
+        location = location or sim["location"]
+        context = context or sim["context"]
+        kwargs["sim_options"] = {k: v for k, v in sim.items() if k not in _ENV_OWNED_SIM_FIELDS}
+    return make_env(t.env, agent=t.agent, seed=seed, location=location, context=context, **kwargs)
 
 
 def build_agent(config: RunConfig, env):
@@ -103,7 +115,8 @@ class LearnerWeights:
 
 
 class InlineRunner:
-    def __init__(self, config: RunConfig, run_dir: str | Path, resume: bool = False, quiet: bool = False):
+    def __init__(self, config: RunConfig, run_dir: str | Path, resume: bool = False, quiet: bool = False,
+                 local_actors: int | None = None):
         self.config = config
         self.paths = RunPaths(Path(run_dir))
         self.resume = resume
@@ -113,8 +126,11 @@ class InlineRunner:
         t, r, d = config.train, config.replay, config.dmpo
         self.store = EpisodeStore(self.paths.episodes, compress=r.compress_episodes)
         self.replay = ReplayBuffer(r.capacity_steps, n_step=d.n_step, discount=d.discount, seed=t.seed)
-        self.envs = [build_env(config, seed=t.seed * 1000 + i) for i in range(t.actors)]
-        self.agent = build_agent(config, self.envs[0])
+        # Each actor builds its own env in its own thread (a renderer's GL context belongs to the thread that made
+        # it); this probe only tells the agent the spaces.
+        probe = build_env(config, seed=t.seed)
+        self.agent = build_agent(config, probe)
+        probe.close()
         self._learner_lock = threading.Lock()
         self.weights = LearnerWeights(self.agent.learner, self._learner_lock)
         self.checkpoints = CheckpointDir(self.paths.checkpoints)
@@ -127,6 +143,10 @@ class InlineRunner:
         self._collect_done = threading.Event()  # target reached: actors stop between episodes
         self._abort = threading.Event()  # interrupted: actors truncate the current episode and stop
         self._errors: list[BaseException] = []
+        # Hook for the distributed runners (wildwalk.distributed): how many actor threads run here (0: episodes
+        # come only through insert_episode, from the gateway or Ray actors), and a stop request from another thread.
+        self.local_actors = t.actors if local_actors is None else int(local_actors)
+        self._stop_requested = threading.Event()
         eval_every = t.eval_every_steps
         self._next_eval = (env_steps // eval_every + 1) * eval_every if eval_every else None
         self._eval_lock = threading.Lock()
@@ -190,6 +210,14 @@ class InlineRunner:
             return self.checkpoints.save(state, step=self.limiter.sgd_steps)
 
     # ------------------------------------------------------------------ actor side
+    def insert_episode(self, episode: Episode) -> None:
+        """An episode collected outside this process (gateway, Ray actor): on disk, then replay and counters."""
+        self._collect(episode)
+
+    def stop(self) -> None:
+        """Ask a running :meth:`run` (in another thread) to stop as if interrupted: checkpoint, then return."""
+        self._stop_requested.set()
+
     def _collect(self, episode: Episode, evaluation: bool = False) -> None:
         """An episode's way in: disk first (nothing lost), then replay and the counters, then the logs."""
         episode.info["eval"] = evaluation
@@ -222,7 +250,7 @@ class InlineRunner:
 
     def _actor_loop(self, index: int) -> None:
         t = self.config.train
-        env = self.envs[index]
+        env = build_env(self.config, seed=t.seed * 1000 + index)
         actor = Actor(env, self._make_policy(), self.weights, actor_id=index, seed=t.seed * 1000 + index,
                       location=t.location or getattr(env.unwrapped, "location", None))
         try:
@@ -236,6 +264,8 @@ class InlineRunner:
                 self._collect(actor.run_episode(stop=self._abort))
         except BaseException as exc:  # noqa: BLE001 — reported by the learner thread, which stops the run
             self._errors.append(exc)
+        finally:
+            env.close()
 
     def _make_policy(self):
         with self._learner_lock:
@@ -254,7 +284,7 @@ class InlineRunner:
         if self.limiter.env_steps >= t.steps:
             self._collect_done.set()
         threads = [threading.Thread(target=self._actor_loop, args=(i,), name=f"actor-{i}", daemon=True)
-                   for i in range(t.actors)]
+                   for i in range(self.local_actors)]
         for th in threads:
             th.start()
         last_ckpt = last_log = time.monotonic()
@@ -262,6 +292,8 @@ class InlineRunner:
         interrupted = False
         try:
             while True:
+                if self._stop_requested.is_set():
+                    raise KeyboardInterrupt
                 if self._errors:
                     raise self._errors[0]
                 done_collecting = self._collect_done.is_set() and not any(th.is_alive() for th in threads)
@@ -300,8 +332,6 @@ class InlineRunner:
             self.progress.log(f"checkpoint {path} ({self.limiter.env_steps:,} env steps, "
                               f"{self.limiter.sgd_steps:,} SGD steps)")
             self.metrics.close()
-            for env in self.envs:
-                env.close()
         if self._errors:
             raise self._errors[0]
         return {"env_steps": self.limiter.env_steps, "sgd_steps": self.limiter.sgd_steps,

@@ -1,0 +1,187 @@
+"""The DMPO learner step, networks and actor-side policy: gradients go where they should, bad batches are
+skipped, targets are copied on schedule, checkpoints restore exactly, and the public API behaves as documented."""
+
+from __future__ import annotations
+
+import gymnasium
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from wildwalk.agents.dmpo import DMPOAgent, DMPOConfig
+from wildwalk.agents.dmpo.learner import dmpo_losses
+from wildwalk.errors import ConfigError
+from wildwalk.types import Batch
+
+# Small networks so each test compiles in seconds; the code paths are the full-size ones.
+SMALL = DMPOConfig(encoder_channels=(4, 8), encoder_res_blocks=1, encoder_embedding=16, policy_hidden=(16, 16),
+                   critic_hidden=(16, 16), num_samples=4, v_min=-10.0, v_max=10.0)
+A = 3
+
+
+def vision_space(image_shape=(16, 16, 6)):
+    return gymnasium.spaces.Dict({
+        "pixels": gymnasium.spaces.Box(0, 255, image_shape, np.uint8),
+        "proprio": gymnasium.spaces.Box(-np.inf, np.inf, (5,), np.float32),
+    })
+
+
+BLIND = gymnasium.spaces.Dict({"proprio": gymnasium.spaces.Box(-np.inf, np.inf, (5,), np.float32)})
+ACTIONS = gymnasium.spaces.Box(-1.0, 1.0, (A,), np.float32)
+
+
+def make_batch(space, b=8, seed=0, reward=None) -> Batch:
+    rng = np.random.default_rng(seed)
+
+    def obs():
+        return {k: rng.integers(0, 256, (b, *s.shape), dtype=np.uint8) if s.dtype == np.uint8
+                else rng.standard_normal((b, *s.shape)).astype(np.float32) for k, s in space.spaces.items()}
+
+    r = rng.standard_normal(b).astype(np.float32) if reward is None else np.asarray(reward, np.float32)
+    return Batch(obs(), rng.uniform(-1, 1, (b, A)).astype(np.float32), r, np.full(b, 0.9, np.float32), obs())
+
+
+def tree_equal(a, b) -> bool:
+    return all(np.array_equal(np.asarray(x), np.asarray(y)) for x, y in zip(jax.tree.leaves(a), jax.tree.leaves(b)))
+
+
+def test_encoder_gets_gradient_from_critic_loss_only():
+    agent = DMPOAgent(SMALL, vision_space(), ACTIONS, seed=0)
+    agent.learner.step(make_batch(vision_space(), seed=1))  # one step so no layer sits at its initial zeros
+    state = agent.learner.state
+    batch = make_batch(vision_space(), seed=2)
+    key = jax.random.PRNGKey(0)
+
+    def part(name):
+        return lambda params: dmpo_losses(agent.networks, SMALL, params, state.duals, state.target_params, batch,
+                                          key)[0][name]
+
+    g_policy = jax.grad(part("policy"))(state.params)
+    g_critic = jax.grad(part("critic"))(state.params)
+    norm = lambda tree: float(sum(jnp.sum(jnp.square(x)) for x in jax.tree.leaves(tree)))  # noqa: E731
+    assert norm(g_policy["encoder"]) == 0.0  # the policy sees stop_gradient(embedding)
+    assert norm(g_critic["encoder"]) > 0.0  # the critic trains the encoder
+    assert norm(g_policy["policy"]) > 0.0 and norm(g_policy["critic"]) == 0.0
+    assert norm(g_critic["critic"]) > 0.0 and norm(g_critic["policy"]) == 0.0
+
+
+def test_non_finite_batch_is_skipped_without_touching_params():
+    agent = DMPOAgent(SMALL, vision_space(), ACTIONS, seed=0)
+    learner = agent.learner
+    learner.step(make_batch(vision_space(), seed=1))
+    before = learner.state_dict()
+    version_before = learner.get_weights()[0]
+    bad = make_batch(vision_space(), seed=2, reward=[np.nan] + [0.0] * 7)
+    metrics = learner.step(bad)
+    after = learner.state_dict()
+    assert metrics["skipped_updates"] == 1 and metrics["update_applied"] == 0
+    assert learner.skipped_updates == 1 and learner.sgd_steps == 1
+    for key in ("params", "target_params", "duals", "opt_state", "steps"):
+        assert tree_equal(before[key], after[key]), key
+    assert learner.get_weights()[0] == version_before
+    # An infinite observation is caught too, and a good batch afterwards trains normally.
+    inf_batch = make_batch(vision_space(), seed=3)
+    inf_batch.observation["proprio"][0, 0] = np.inf
+    assert learner.step(inf_batch)["skipped_updates"] == 2
+    metrics = learner.step(make_batch(vision_space(), seed=4))
+    assert metrics["update_applied"] == 1 and learner.sgd_steps == 2
+    assert all(np.isfinite(v) for v in metrics.values())
+    assert not tree_equal(before["params"], learner.state_dict()["params"])
+
+
+def test_target_networks_follow_their_own_periods():
+    config = SMALL.replace(target_policy_update_period=2, target_critic_update_period=3)
+    agent = DMPOAgent(config, BLIND, ACTIONS, seed=0)
+    learner = agent.learner
+    initial = learner.state_dict()["params"]
+    seen = []
+    for i in range(3):
+        learner.step(make_batch(BLIND, seed=i))
+        s = learner.state_dict()
+        seen.append(s)
+    # after step 1: both targets still initial; step 2: policy target = online; step 3: critic target = online.
+    assert tree_equal(seen[0]["target_params"]["policy"], initial["policy"])
+    assert tree_equal(seen[0]["target_params"]["critic"], initial["critic"])
+    assert tree_equal(seen[1]["target_params"]["policy"], seen[1]["params"]["policy"])
+    assert not tree_equal(seen[1]["target_params"]["critic"], seen[1]["params"]["critic"])
+    assert tree_equal(seen[1]["target_params"]["critic"], initial["critic"])
+    assert tree_equal(seen[2]["target_params"]["critic"], seen[2]["params"]["critic"])
+    assert tree_equal(seen[2]["target_params"]["policy"], seen[1]["params"]["policy"])
+
+
+def test_state_dict_round_trip_resumes_exactly():
+    a = DMPOAgent(SMALL, vision_space(), ACTIONS, seed=0)
+    a.learner.step(make_batch(vision_space(), seed=1))
+    saved = a.learner.state_dict()
+    assert saved["sgd_steps"] == 1 and isinstance(saved["sgd_steps"], int)
+    next_batch = make_batch(vision_space(), seed=2)
+    m_a = a.learner.step(next_batch)
+
+    b = DMPOAgent(SMALL, vision_space(), ACTIONS, seed=123)  # another seed: everything must come from `saved`
+    b.learner.load_state_dict(saved)
+    assert b.learner.sgd_steps == 1
+    m_b = b.learner.step(next_batch)
+    assert m_a == m_b
+    assert tree_equal(a.learner.state_dict()["params"], b.learner.state_dict()["params"])
+
+    other = DMPOAgent(SMALL.replace(policy_hidden=(8, 8)), vision_space(), ACTIONS, seed=0)
+    with pytest.raises(ValueError):
+        other.learner.load_state_dict(saved)
+
+
+def test_duals_stay_positive_and_bounded_below():
+    config = SMALL.replace(dual_learning_rate=10.0, init_temperature=1e-3, init_alpha_mean=1e-3)
+    agent = DMPOAgent(config, BLIND, ACTIONS, seed=0)
+    for i in range(30):
+        metrics = agent.learner.step(make_batch(BLIND, seed=i))
+    duals = agent.learner.state_dict()["duals"]
+    assert all(np.all(np.asarray(v) >= config.min_dual_param) for v in duals.values())
+    assert metrics["temperature"] > 0 and metrics["alpha_mean"] > 0 and metrics["skipped_updates"] == 0
+
+
+def test_metrics_cover_the_documented_names():
+    agent = DMPOAgent(SMALL, BLIND, ACTIONS, seed=0)
+    metrics = agent.learner.step(make_batch(BLIND))
+    for name in ("critic_loss", "policy_loss", "temperature", "alpha_mean", "alpha_std", "kl_mean", "kl_mean_bound",
+                 "kl_std", "kl_std_bound", "kl_nonparametric", "policy_std", "q_mean", "q_min", "q_max",
+                 "grad_norm_policy", "grad_norm_critic", "skipped_updates"):
+        assert name in metrics and isinstance(metrics[name], float), name
+    assert agent.learner.sgd_steps == 1
+
+
+@pytest.mark.parametrize("image_shape", [(16, 16, 6), (2, 16, 16, 3), (15, 17, 3)])
+def test_policy_acts_in_bounds_and_follows_weight_updates(image_shape):
+    space = vision_space(image_shape)
+    agent = DMPOAgent(SMALL, space, ACTIONS, seed=0)
+    policy = agent.make_policy()
+    assert policy.version == 0
+    obs = {k: v[0] for k, v in make_batch(space, b=1).observation.items()}
+    a = policy.act(obs, np.random.default_rng(0), deterministic=False)
+    assert a.shape == (A,) and a.dtype == np.float32 and np.all(np.abs(a) <= 1.0)
+    np.testing.assert_array_equal(policy.act(obs, 7, False), policy.act(obs, 7, False))  # int seed: repeatable
+    mean = policy.act(obs, 0, deterministic=True)
+    np.testing.assert_array_equal(mean, policy.act(obs, 1, deterministic=True))
+    samples = np.stack([policy.act(obs, np.random.default_rng(i), False) for i in range(200)])
+    assert samples.std(0).min() > 0.1  # init std 0.5: actors explore
+
+    for i in range(3):
+        agent.learner.step(make_batch(space, seed=i))
+    version, params = agent.learner.get_weights()
+    assert version == 3 and isinstance(jax.tree.leaves(params)[0], np.ndarray)
+    assert set(params) == {"encoder", "policy"}  # actors get no critic
+    policy.update(version, params)
+    assert policy.version == 3
+    assert not np.array_equal(mean, policy.act(obs, 0, deterministic=True))
+    with pytest.raises(KeyError):
+        policy.act({"proprio": obs["proprio"]}, 0, True)
+
+
+def test_rejects_unnormalised_actions_and_bad_config():
+    with pytest.raises(ValueError, match="RescaleAction"):
+        DMPOAgent(SMALL, BLIND, gymnasium.spaces.Box(-2.0, 2.0, (1,), np.float32), seed=0)
+    with pytest.raises(ConfigError, match="epsilon_mean"):
+        DMPOConfig(epsilon_mean=-1.0)
+    with pytest.raises(ConfigError, match="encoder_stem"):
+        DMPOConfig(encoder_stem="bilinear")
+    assert DMPOConfig(policy_hidden=[8, 8]).policy_hidden == (8, 8)  # lists from JSON become tuples

@@ -1,0 +1,74 @@
+"""The run configuration: JSON round trip, flags for every setting, and bad values refused naming the field."""
+
+import argparse
+import json
+
+import pytest
+
+from wildwalk.config import RunConfig, add_config_arguments, apply_overrides, overrides_from_args
+from wildwalk.errors import ConfigError
+
+
+def parse(*argv):
+    parser = argparse.ArgumentParser()
+    add_config_arguments(parser)
+    return apply_overrides(RunConfig(), overrides_from_args(parser.parse_args(list(argv))))
+
+
+def test_json_round_trip(tmp_path):
+    config = parse("--steps", "1234", "--policy-hidden", "64,64", "--sgd-per-env-step", "0.5", "--location", "lab")
+    config.save(tmp_path / "config.json")
+    assert RunConfig.load(tmp_path / "config.json") == config
+    data = json.loads((tmp_path / "config.json").read_text())
+    assert data["train"]["steps"] == 1234 and data["dmpo"]["policy_hidden"] == [64, 64]
+
+
+def test_every_setting_has_a_flag_and_contract_flags_are_short():
+    parser = argparse.ArgumentParser()
+    add_config_arguments(parser)
+    flags = {s for a in parser._actions for s in a.option_strings}
+    for flag in ("--agent", "--env", "--steps", "--seed", "--location", "--sgd-per-env-step", "--actors",
+                 "--batch-size", "--n-step", "--capacity-steps", "--task-w-velocity"):
+        assert flag in flags
+    config = RunConfig()
+    n_fields = sum(len(v) for v in config.to_dict().values() if v)
+    assert len([a for a in parser._actions if a.dest.startswith("cfg__")]) == n_fields
+
+
+@pytest.mark.parametrize("argv, field", [
+    (("--agent", "walker"), "train.agent"),
+    (("--env", "pendulum"), "train.env"),
+    (("--steps", "many"), "train.steps"),
+    (("--sgd-per-env-step", "0"), "replay.sgd_per_env_step"),
+    (("--batch-size", "-3"), "dmpo.batch_size"),
+    (("--discount", "1.5"), "dmpo.discount"),
+    (("--actors-wait", "maybe"), "replay.actors_wait"),
+    (("--task-reset-mode", "fly"), "task.reset_mode"),
+])
+def test_bad_flag_value_names_field_and_allowed(argv, field):
+    with pytest.raises(ConfigError) as err:
+        parse(*argv)
+    assert err.value.field == field and err.value.allowed
+    assert field in str(err.value)
+
+
+def test_bad_config_file_names_field(tmp_path):
+    path = tmp_path / "config.json"
+    path.write_text(json.dumps({"replay": {"capacity_steps": 1}}))
+    with pytest.raises(ConfigError, match="replay.capacity_steps"):
+        RunConfig.load(path)
+    path.write_text(json.dumps({"dmpo": {"learning_rate": 1e-3}}))
+    with pytest.raises(ConfigError, match="dmpo.learning_rate") as err:
+        RunConfig.load(path)
+    assert "policy_learning_rate" in err.value.allowed
+    path.write_text("{not json")
+    with pytest.raises(ConfigError, match="JSON"):
+        RunConfig.load(path)
+
+
+def test_cli_prints_error_without_traceback(capsys):
+    from wildwalk.cli import main
+
+    assert main(["train", "--agent", "walker", "--run-dir", "/nonexistent/never-created"]) == 2
+    err = capsys.readouterr().err
+    assert "train.agent" in err and "vision | pose | blind" in err and "Traceback" not in err

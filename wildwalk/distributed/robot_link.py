@@ -1,0 +1,163 @@
+"""One robot away from the learner: its environment, its policy, and the link (spool, uploads, weights,
+heartbeats) — what ``wildwalk actor`` runs.
+
+The actor loop is the same :class:`wildwalk.actor.Actor` as in the one-machine runner: weights at each episode
+start (here from :class:`~wildwalk.distributed.client.RemoteWeights`, which falls back to the last weights while
+the learner is away), and each whole episode to a sink — here the robot's own spool, from which a background
+:class:`~wildwalk.distributed.client.Uploader` sends it on. So the robot's 20 Hz loop never touches the network.
+
+``RUN_SPOOL/finished.jsonl`` lists, one line each and flushed at once, the id of every episode the robot has
+finished and spooled: what the robot *reports having finished*, which the learner's ``episodes/`` must equal.
+"""
+
+from __future__ import annotations
+
+import json
+import logging
+import os
+import threading
+import time
+from pathlib import Path
+from typing import Any
+
+from wildwalk.actor import Actor
+from wildwalk.config import RunConfig
+from wildwalk.distributed.client import Backoff, GatewayClient, RemoteWeights, Spool, Uploader
+from wildwalk.errors import WildwalkError
+from wildwalk.types import Episode
+
+log = logging.getLogger(__name__)
+
+
+def make_robot_env(config: RunConfig, robot: str, seed: int, location: str | None):
+    """The run's environment around a simulated robot, or around the real OP3 (``robot="ros"``)."""
+    if robot == "sim":
+        if location is not None and config.train.env == "op3-court":
+            config = config.replace("train", location=location)
+        from wildwalk.training.inline import build_env
+
+        return build_env(config, seed=seed)
+    if robot == "ros":
+        if config.train.env != "op3-court":
+            raise WildwalkError(f"--robot ros drives the OP3; this run trains on {config.train.env!r}")
+        try:
+            from wildwalk.robot.ros_op3 import RosOP3
+        except ImportError as exc:
+            raise WildwalkError(f"--robot ros needs the ROS OP3 driver (wildwalk.robot.ros_op3 and a ROS 1 "
+                                f"Python environment with rospy): {exc}") from exc
+        from wildwalk.task.env import OP3CourtEnv
+
+        return OP3CourtEnv(agent=config.train.agent, config=config.task, robot=RosOP3(),
+                           location=location or "lab")
+    raise WildwalkError(f"--robot must be 'sim' or 'ros', got {robot!r}")
+
+
+def build_policy(config: RunConfig, env, version: int, params: Any):
+    """The actor-side policy (encoder + policy networks only) for the run's config and this env's spaces."""
+    from wildwalk.agents.dmpo.acting import DMPOPolicy
+    from wildwalk.agents.dmpo.networks import make_networks
+
+    n = make_networks(config.dmpo, env.observation_space, int(env.action_space.shape[0]))
+    return DMPOPolicy(n.spec, n.encoder, n.policy, version, params)
+
+
+class RobotLink:
+    """Spool + uploader thread + heartbeat thread for one robot; ``sink`` is the actor's episode sink."""
+
+    def __init__(self, client: GatewayClient, spool_dir: str | os.PathLike, location: str | None = None,
+                 heartbeat_s: float = 5.0, seed: int | None = None, compress: bool = True,
+                 max_backoff_s: float = 30.0):
+        self.client = client
+        self.spool = Spool(spool_dir, compress=compress)
+        self.uploader = Uploader(client, self.spool, Backoff(cap_s=max_backoff_s, seed=seed))
+        self.location = location or ""
+        self.heartbeat_s = heartbeat_s
+        self.started = time.time()
+        self.finished = 0
+        self.state = "starting"
+        self.weights: RemoteWeights | None = None
+        self._finished_log = open(Path(spool_dir) / "finished.jsonl", "a", buffering=1)
+        self._stop = threading.Event()
+        self._threads: list[threading.Thread] = []
+
+    def sink(self, episode: Episode) -> None:
+        """The actor's sink: durable on the robot's disk, then queued for upload. Never touches the network."""
+        self.spool.put(episode)
+        self._finished_log.write(json.dumps({"episode_id": episode.info["episode_id"], "steps": len(episode),
+                                             "time": time.time()}) + "\n")
+        os.fsync(self._finished_log.fileno())
+        self.finished += 1
+        self.uploader.wake()
+
+    def _heartbeats(self) -> None:
+        backoff = Backoff(base_s=self.heartbeat_s, cap_s=max(60.0, self.heartbeat_s))
+        while not self._stop.is_set():
+            try:
+                self.client.heartbeat(timeout=min(10.0, self.heartbeat_s * 2), location=self.location,
+                                      uptime_s=time.time() - self.started, episodes_finished=self.finished,
+                                      spool_episodes=len(self.spool), state=self.state,
+                                      policy_version=self.weights.version if self.weights else -1)
+                backoff.succeeded()
+                wait = self.heartbeat_s
+            except Exception as exc:  # noqa: BLE001 — the learner is away: keep acting, try again later
+                wait = max(self.heartbeat_s, backoff.failed())
+                log.info("heartbeat failed: %s", exc)
+            self._stop.wait(wait)
+
+    def start(self) -> "RobotLink":
+        self._threads = [threading.Thread(target=self.uploader.run, args=(self._stop,), name="uploader", daemon=True),
+                         threading.Thread(target=self._heartbeats, name="heartbeat", daemon=True)]
+        for t in self._threads:
+            t.start()
+        return self
+
+    def stop(self, drain_s: float = 0.0) -> None:
+        """Stop the threads; first give the uploader up to ``drain_s`` seconds to empty the spool."""
+        deadline = time.monotonic() + drain_s
+        while self.spool.pending() and time.monotonic() < deadline:
+            self.uploader.wake()
+            time.sleep(0.05)
+        self._stop.set()
+        self.uploader.wake()
+        for t in self._threads:
+            t.join(timeout=10)
+        self._finished_log.close()
+
+
+def run_robot(client: GatewayClient, spool_dir: str | os.PathLike, robot: str = "sim", location: str | None = None,
+              seed: int = 0, name: str = "robot", max_episodes: int | None = None,
+              stop: threading.Event | None = None, first_weights_timeout_s: float = 600.0,
+              drain_s: float = 30.0, heartbeat_s: float = 5.0, max_backoff_s: float = 30.0) -> RobotLink:
+    """Act with the learner's newest weights until ``stop`` (or ``max_episodes``); returns the (stopped) link."""
+    spool_dir = Path(spool_dir)
+    spool_dir.mkdir(parents=True, exist_ok=True)
+    config_path = spool_dir / "config.json"
+    try:
+        text = client.run_config(timeout=10)
+        config = RunConfig.from_json(text)
+        config.save(config_path)
+    except Exception as exc:  # noqa: BLE001 — learner away: the config from the last time will do
+        if not config_path.exists():
+            raise WildwalkError(f"cannot get the run config from {client.server} ({exc}) and none is cached "
+                                f"in {config_path}") from exc
+        config = RunConfig.load(config_path)
+    env = make_robot_env(config, robot, seed=seed, location=location)
+    link = RobotLink(client, spool_dir, location=location or getattr(env.unwrapped, "location", None),
+                     heartbeat_s=heartbeat_s, seed=seed, compress=config.replay.compress_episodes,
+                     max_backoff_s=max_backoff_s)
+    weights = RemoteWeights(client, cache_path=spool_dir / "weights.msgpack", backoff=Backoff(cap_s=max_backoff_s))
+    link.weights = weights
+    link.start()
+    stop = stop or threading.Event()
+    try:
+        weights.wait_for_first(first_weights_timeout_s)
+        version, params = weights.get_weights()
+        policy = build_policy(config, env, version, params)
+        actor = Actor(env, policy, weights, actor_id=name, seed=seed, location=link.location or None)
+        link.state = "acting"
+        actor.run(link.sink, stop, max_episodes=max_episodes)
+    finally:
+        link.state = "stopping"
+        link.stop(drain_s=drain_s)
+        env.close()
+    return link

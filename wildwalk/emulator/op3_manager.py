@@ -1,0 +1,257 @@
+"""``OP3Emulator``: SimOP3 in real time behind the ROS topics, services and modules of ROBOTIS's ``op3_manager``
+and ``usb_cam_node``, so the driver, the real-time actor and a whole training run can be exercised end to end
+against a real ROS master without a robot.
+
+What it serves (names in :mod:`wildwalk.robot.op3_ros_api`), every 50 ms on the monotonic clock:
+
+- publishes ``/robotis/present_joint_states`` (the simulated encoders), ``/robotis/open_cr/imu`` (gyro and
+  accelerometer; orientation = roll and pitch from the accelerometer with yaw 0, as the OpenCR reports it) and
+  ``/usb_cam_node/image_raw`` (the egocentric camera, rgb8);
+- subscribes ``/robotis/enable_ctrl_module`` (``none`` | ``action_module``; others are reported and hold the
+  joints), ``/robotis/set_joint_states`` (goals, honoured only for the ``none`` module, like the real manager) and
+  ``/robotis/action/page_num`` (honoured only for ``action_module``; −1/−2 stop);
+- serves ``/robotis/action/is_running``.
+
+Where it differs from the real op3_manager (besides the service types, see :mod:`op3_ros_api`):
+
+- **Rates**: sensors at 20 Hz (the simulator's control period), not 125 Hz; goals take effect at the next 50 ms
+  physics step plus SimOP3's modelled servo latency. Camera frames are square (``camera_size``, default 128×128)
+  rather than the C920's 1280×720; the driver's centre crop makes both the same view.
+- **Goals are clipped to the policy's safe ranges** (SimOP3.act does), where the real ``none`` module writes any
+  goal within the servos' own limits; the driver's safety layer clips to the same ranges first, so this only
+  matters for a client that bypasses it.
+- **Action pages run ahead**: SimOP3 plays a page in one call, so the physics of the whole get-up is computed at
+  once and the published state jumps to its end; ``is_running`` stays true for the page's real duration and the
+  sensor messages keep flowing (repeating the end state) so timing and staleness look as on the robot, but the
+  intermediate motion is not published.
+- **No torque on/off, no walking or head modules, no /robotis/status messages**.
+- Emulator-only topics for tests: ``/wildwalk/emulator/reset`` (stand | front | back),
+  ``/wildwalk/emulator/pause_sensors`` (seconds without joint/IMU messages: a stalled link) and the PRIVILEGED
+  ``/wildwalk/emulator/true_pose``.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import threading
+import time
+
+import numpy as np
+
+from wildwalk.errors import ConfigError
+from wildwalk.realtime.stats import LoopStats
+from wildwalk.realtime.ticker import Ticker
+from wildwalk.robot import op3_ros_api as api
+from wildwalk.robot.base import JOINT_NAMES, NUM_JOINTS, SensorFrame
+from wildwalk.robot.imu_filter import quat_from_accel
+from wildwalk.robot.joint_limits import WALK_READY
+from wildwalk.robot.motions import PAGES, KeyframePlayer
+from wildwalk.robot.transport import RosTransport, Transport, message_class
+
+STARTS = ("stand", "front", "back")
+KNOWN_MODULES = (api.MODULE_NONE, api.MODULE_ACTION)
+
+
+@dataclasses.dataclass(frozen=True)
+class EmulatorConfig:
+    location: str = "lab"
+    seed: int = 0
+    camera: bool = True
+    camera_size: int = 128  # square rgb8 frames; the driver reduces them to the agent's 64×64
+    camera_every: int = 1  # publish a camera frame every N ticks (20 Hz / N)
+    sensor_noise: bool = True
+    start: str = "stand"
+    node_name: str = "op3_manager"
+
+    def __post_init__(self) -> None:
+        from wildwalk.sim.locations import LOCATIONS
+
+        if self.location not in LOCATIONS:
+            raise ConfigError("location", self.location, " | ".join(LOCATIONS))
+        if self.camera_size not in (32, 48, 64, 84, 96, 128):
+            raise ConfigError("camera_size", self.camera_size, "32 | 48 | 64 | 84 | 96 | 128")
+        if not (isinstance(self.camera_every, int) and self.camera_every >= 1):
+            raise ConfigError("camera_every", self.camera_every, "an integer >= 1")
+        if self.start not in STARTS:
+            raise ConfigError("start", self.start, " | ".join(STARTS))
+
+
+class OP3Emulator:
+    """Build with a config, then :meth:`run` until ``stop`` is set. ROS callbacks only record requests; the
+    emulator's own loop applies them at the start of its next cycle, as op3_manager does in its 8 ms cycle."""
+
+    def __init__(self, config: EmulatorConfig = EmulatorConfig(), transport: Transport | None = None):
+        from wildwalk.robot.sim_op3 import SimConfig, SimOP3
+
+        self.config = config
+        self.sim = SimOP3(SimConfig(location=config.location, camera=config.camera,
+                                    sensor_noise=config.sensor_noise, image_size=config.camera_size),
+                          seed=config.seed)
+        self.control_dt = self.sim.control_dt
+        self.stats = LoopStats(self.control_dt)
+        self._lock = threading.Lock()
+        self._module = api.MODULE_NONE
+        self._module_request: str | None = None
+        self._goal = np.array(WALK_READY)
+        self._page_request: int | None = None
+        self._reset_request: str | None = config.start if config.start != "stand" else None
+        self._pause_until = 0.0
+        self._running_until = 0.0
+        self._frame: SensorFrame = self.sim.observe()
+        self._prev_q = self._frame.joint_pos.copy()
+        self.events: list[str] = []  # what happened, for the log at exit
+        self._owns_transport = transport is None
+        self.transport = RosTransport(config.node_name) if transport is None else transport
+        t = self.transport
+        self._is_running_type = api.is_running_service_type()
+        for topic, kind in ((api.PRESENT_JOINT_STATES, "sensor_msgs/JointState"), (api.IMU, "sensor_msgs/Imu"),
+                            (api.CAMERA, "sensor_msgs/Image"), (api.EMULATOR_TRUE_POSE, "geometry_msgs/Pose")):
+            if hasattr(t, "advertise"):
+                t.advertise(topic, message_class(kind))
+        self._handles = [
+            t.subscribe(api.SET_JOINT_STATES, message_class("sensor_msgs/JointState"), self._on_goal),
+            t.subscribe(api.ENABLE_CTRL_MODULE, message_class("std_msgs/String"), self._on_module),
+            t.subscribe(api.ACTION_PAGE_NUM, message_class("std_msgs/Int32"), self._on_page),
+            t.subscribe(api.EMULATOR_RESET, message_class("std_msgs/String"), self._on_reset),
+            t.subscribe(api.EMULATOR_PAUSE_SENSORS, message_class("std_msgs/Float64"), self._on_pause),
+            t.serve(api.ACTION_IS_RUNNING, self._is_running_type, self._on_is_running),
+        ]
+
+    # ----- ROS callbacks (middleware threads): record requests only ---------------------------------------------
+    def _on_goal(self, msg) -> None:
+        with self._lock:
+            if self._module == api.MODULE_NONE and self._module_request in (None, api.MODULE_NONE):
+                api.joint_positions(msg, self._goal)
+
+    def _on_module(self, msg) -> None:
+        with self._lock:
+            self._module_request = str(msg.data)
+
+    def _on_page(self, msg) -> None:
+        with self._lock:
+            self._page_request = int(msg.data)
+
+    def _on_reset(self, msg) -> None:
+        with self._lock:
+            self._reset_request = str(msg.data)
+
+    def _on_pause(self, msg) -> None:
+        with self._lock:
+            self._pause_until = time.monotonic() + max(0.0, float(msg.data))
+        self.events.append(f"sensors paused for {float(msg.data):.2f} s")
+
+    def _on_is_running(self, request):
+        with self._lock:
+            running = self._page_request is not None or time.monotonic() < self._running_until
+        return api.is_running_response(self._is_running_type, running)
+
+    # ----- the cycle -------------------------------------------------------------------------------------------
+    def run(self, stop: threading.Event, duration_s: float | None = None, on_ready=None) -> None:
+        ticker = Ticker(self.control_dt)
+        end = None if duration_s is None else time.monotonic() + duration_s
+        self._publish(self._frame, index=0)
+        if on_ready is not None:
+            on_ready()
+        while not stop.is_set() and (end is None or time.monotonic() < end):
+            tick = ticker.wait()
+            self.stats.count("ticks")
+            self.stats.count("skipped_ticks", tick.skipped)
+            self.stats.record("jitter", tick.jitter)
+            self.step(tick.index)
+            self.stats.record("tick_work", time.monotonic() - tick.woke)
+
+    def step(self, index: int) -> None:
+        """One 50 ms cycle: apply requests, advance the simulated robot, publish its sensors."""
+        now = time.monotonic()
+        with self._lock:
+            module_req, self._module_request = self._module_request, None
+            reset_req, self._reset_request = self._reset_request, None
+            page_req = self._page_request
+            paused = now < self._pause_until
+        if module_req is not None and module_req != self._module:
+            self._switch_module(module_req)
+        if reset_req is not None:
+            self._reset(reset_req)
+        if page_req is not None:
+            with self._lock:
+                self._page_request = None
+            if self._module == api.MODULE_ACTION:
+                self._play(page_req, now)
+            else:  # as the real action module: it answers only when enabled
+                self.events.append(f"page {page_req} ignored: action_module is not enabled")
+        if now < self._running_until:
+            frame = self._frame  # the page's physics already ran (see module docstring)
+        else:
+            with self._lock:
+                goal = self._goal.copy()
+            frame = self.sim.act(goal)
+        self._frame = frame
+        if not paused:
+            self._publish(frame, index)
+        else:
+            self.stats.count("paused_ticks")
+
+    def close(self) -> None:
+        for h in self._handles:
+            h.close()
+        self._handles = []
+        if self._owns_transport:
+            self.transport.close()
+        self.sim.close()
+
+    # ----- internals -------------------------------------------------------------------------------------------
+    def _switch_module(self, module: str) -> None:
+        """The servos keep their last goal across a switch (after a page: the page's final pose)."""
+        if module not in KNOWN_MODULES:
+            self.events.append(f"module {module!r} is not emulated; joints hold")
+        with self._lock:
+            self._module = module
+        self.events.append(f"module -> {module}")
+
+    def _reset(self, how: str) -> None:
+        if how == "stand":
+            frame = self.sim.new_episode(teleport=True)
+        elif how in ("front", "back"):
+            frame = self.sim.lie_down(how)
+        else:
+            self.events.append(f"reset {how!r} unknown (stand | front | back)")
+            return
+        with self._lock:
+            self._goal = np.array(WALK_READY)
+            self._running_until = 0.0
+        self._frame = frame
+        self.events.append(f"reset -> {how}")
+
+    def _play(self, page: int, now: float) -> None:
+        if page in (api.PAGE_STOP, api.PAGE_BRAKE):
+            with self._lock:
+                self._running_until = 0.0
+            self.events.append(f"page {page}: stop")
+            return
+        if page not in PAGES:
+            self.events.append(f"page {page} unknown")
+            return
+        duration = KeyframePlayer(PAGES[page], self._frame.joint_pos, speed=self.sim.config.stand_up_speed).duration
+        frame = self.sim.stand_up(page)
+        with self._lock:
+            self._goal = np.array(PAGES[page].keyframes[-1].pose)
+            self._running_until = now + duration
+        self._frame = frame
+        self.events.append(f"page {page} played ({duration:.2f} s)")
+
+    def _publish(self, frame: SensorFrame, index: int) -> None:
+        t = self.transport
+        velocity = (frame.joint_pos - self._prev_q) / self.control_dt
+        self._prev_q = frame.joint_pos.copy()
+        t.publish(api.PRESENT_JOINT_STATES, api.joint_state_msg(frame.joint_pos, velocity))
+        t.publish(api.IMU, api.imu_msg(frame.gyro, frame.accel, quat_from_accel(frame.accel)))
+        if self.config.camera and frame.image is not None and index % self.config.camera_every == 0:
+            t.publish(api.CAMERA, api.image_msg(frame.image))
+        pos, quat = self.sim.true_pose()  # PRIVILEGED, emulator-only topic
+        pose = message_class("geometry_msgs/Pose")()
+        pose.position.x, pose.position.y, pose.position.z = (float(v) for v in pos)
+        pose.orientation.w, pose.orientation.x, pose.orientation.y, pose.orientation.z = (float(v) for v in quat)
+        t.publish(api.EMULATOR_TRUE_POSE, pose)
+
+
+assert len(JOINT_NAMES) == NUM_JOINTS
