@@ -85,7 +85,8 @@ class GatewayClient:
         credentials = grpc.composite_channel_credentials(
             grpc.ssl_channel_credentials(root_certificates=ca_cert), grpc.access_token_call_credentials(token))
         options = [("grpc.max_receive_message_length", 64 << 20), ("grpc.max_send_message_length", 8 << 20),
-                   ("grpc.initial_reconnect_backoff_ms", 200), ("grpc.max_reconnect_backoff_ms", int(max_reconnect_s * 1000))]
+                   ("grpc.initial_reconnect_backoff_ms", 200),
+                   ("grpc.max_reconnect_backoff_ms", int(max_reconnect_s * 1000))]
         if server_name:
             options.append(("grpc.ssl_target_name_override", server_name))
         self._channel = grpc.secure_channel(server, credentials, options=options)

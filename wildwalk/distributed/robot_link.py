@@ -20,9 +20,11 @@ import time
 from pathlib import Path
 from typing import Any
 
+import grpc
+
 from wildwalk.actor import Actor
 from wildwalk.config import RunConfig
-from wildwalk.distributed.client import Backoff, GatewayClient, RemoteWeights, Spool, Uploader
+from wildwalk.distributed.client import Backoff, GatewayClient, GatewayError, RemoteWeights, Spool, Uploader
 from wildwalk.errors import WildwalkError
 from wildwalk.types import Episode
 
@@ -124,6 +126,30 @@ class RobotLink:
         self._finished_log.close()
 
 
+def _run_config(client: GatewayClient, cache: Path, timeout_s: float, max_backoff_s: float) -> RunConfig:
+    """The run's config from the learner (cached for the next start), or the cached one if the learner is away.
+    A robot that has never reached its learner waits for it, backing off, up to ``timeout_s``."""
+    backoff, deadline = Backoff(cap_s=max_backoff_s), time.monotonic() + timeout_s
+    while True:
+        try:
+            config = RunConfig.from_json(client.run_config(timeout=10))
+            config.save(cache)
+            return config
+        except GatewayError as exc:
+            if exc.code == grpc.StatusCode.UNAUTHENTICATED:
+                raise WildwalkError(f"the learner at {client.server} refused this robot: {exc.message}") from None
+            if cache.exists():
+                log.warning("learner at %s unreachable (%s): using the cached run config %s", client.server, exc,
+                            cache)
+                return RunConfig.load(cache)
+            if time.monotonic() > deadline:
+                raise WildwalkError(f"cannot reach the learner at {client.server} within {timeout_s:.0f} s: "
+                                    f"{exc}") from None
+            delay = backoff.failed()
+            log.info("waiting for the learner at %s (%s); next try in %.1f s", client.server, exc.code.name, delay)
+            time.sleep(delay)
+
+
 def run_robot(client: GatewayClient, spool_dir: str | os.PathLike, robot: str = "sim", location: str | None = None,
               seed: int = 0, name: str = "robot", max_episodes: int | None = None,
               stop: threading.Event | None = None, first_weights_timeout_s: float = 600.0,
@@ -131,16 +157,7 @@ def run_robot(client: GatewayClient, spool_dir: str | os.PathLike, robot: str = 
     """Act with the learner's newest weights until ``stop`` (or ``max_episodes``); returns the (stopped) link."""
     spool_dir = Path(spool_dir)
     spool_dir.mkdir(parents=True, exist_ok=True)
-    config_path = spool_dir / "config.json"
-    try:
-        text = client.run_config(timeout=10)
-        config = RunConfig.from_json(text)
-        config.save(config_path)
-    except Exception as exc:  # noqa: BLE001 — learner away: the config from the last time will do
-        if not config_path.exists():
-            raise WildwalkError(f"cannot get the run config from {client.server} ({exc}) and none is cached "
-                                f"in {config_path}") from exc
-        config = RunConfig.load(config_path)
+    config = _run_config(client, spool_dir / "config.json", first_weights_timeout_s, max_backoff_s)
     env = make_robot_env(config, robot, seed=seed, location=location)
     link = RobotLink(client, spool_dir, location=location or getattr(env.unwrapped, "location", None),
                      heartbeat_s=heartbeat_s, seed=seed, compress=config.replay.compress_episodes,

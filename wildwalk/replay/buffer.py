@@ -104,6 +104,13 @@ class ReplayBuffer:
             self.total_episodes_inserted += 1
             self._index_cache = None
 
+    def rng_state(self) -> dict:
+        """The sampler's random state (JSON-serialisable), for checkpoints."""
+        return self._rng.bit_generator.state
+
+    def set_rng_state(self, state: dict) -> None:
+        self._rng.bit_generator.state = state
+
     # ---------------------------------------------------------------- sampling
     def _index(self) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
         """(episode starts, episode lengths, cumulative lengths) — rebuilt only after an insert."""

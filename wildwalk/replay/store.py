@@ -26,24 +26,19 @@ from pathlib import Path
 
 import numpy as np
 
+from wildwalk.replay.durable import atomic_write, fsync_dir
 from wildwalk.types import Episode
 
 log = logging.getLogger(__name__)
 
 _NAME = re.compile(r"^ep-(\d{10})-([0-9a-f]{8})\.npz$")
-_TMP_PREFIX = ".tmp-"
 
 
 class CorruptEpisodeWarning(UserWarning):
     """An episode file could not be read; it was skipped (the message names it)."""
 
 
-def _fsync_dir(directory: Path) -> None:
-    fd = os.open(directory, os.O_RDONLY)
-    try:
-        os.fsync(fd)
-    finally:
-        os.close(fd)
+_fsync_dir = fsync_dir  # older name, used by wildwalk.distributed.client
 
 
 def encode_episode(episode: Episode, compress: bool = True) -> bytes:
@@ -128,13 +123,7 @@ class EpisodeStore:
             seq = self._next_seq
             self._next_seq += 1
         final = self.directory / f"ep-{seq:010d}-{uuid.uuid4().hex[:8]}.npz"
-        tmp = self.directory / f"{_TMP_PREFIX}{final.name}"
-        with open(tmp, "wb") as f:
-            f.write(data)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, final)
-        _fsync_dir(self.directory)
+        atomic_write(final, data)
         return final
 
     def load_all(self) -> Iterator[Episode]:
@@ -144,14 +133,30 @@ class EpisodeStore:
             if episode is not None:
                 yield episode
 
+    def headers(self) -> Iterator[tuple[Path, int, dict]]:
+        """(path, number of steps, info) of every readable episode in collection order, reading only the small
+        members of each file — so a resumed run can count a long history without loading its images."""
+        for path in self.paths():
+            try:
+                with np.load(path, allow_pickle=False) as z:
+                    length = int(z["rewards"].shape[0])
+                    info = json.loads(z["info"].tobytes().decode())
+            except Exception as exc:  # noqa: BLE001
+                self._warn(path, exc)
+                continue
+            yield path, length, info
+
+    def _warn(self, path: Path, exc: BaseException) -> None:
+        message = f"skipping corrupt episode file {path}: {type(exc).__name__}: {exc}"
+        log.warning(message)
+        warnings.warn(message, CorruptEpisodeWarning, stacklevel=3)
+
     def load(self, path: Path) -> Episode | None:
         """One episode, or ``None`` (with a :class:`CorruptEpisodeWarning` naming the file) if it is damaged."""
         try:
             episode = decode_episode(path)
         except Exception as exc:  # noqa: BLE001 — any damage (zip, npy header, JSON, shapes) means: skip it
-            message = f"skipping corrupt episode file {path}: {type(exc).__name__}: {exc}"
-            log.warning(message)
-            warnings.warn(message, CorruptEpisodeWarning, stacklevel=2)
+            self._warn(path, exc)
             return None
         episode.info.setdefault("file", path.name)
         return episode

@@ -11,7 +11,8 @@ and both available only on a simulator (:class:`SimulatorHooks`):
 
 Created by ``gymnasium.make("wildwalk/OP3Court-v0", agent="vision"|"pose"|"blind", context=..., location=...,
 seed=..., reset_mode="standup"|"teleport")``, or directly with ``robot=`` any object implementing the Robot
-protocol (a real OP3 through ROS) — the same task code then runs unchanged.
+protocol (a real OP3 through ROS) — the same task code then runs unchanged. ``config=TaskConfig(...)`` changes
+reward weights, thresholds and the filter; ``sim_options={...}`` passes fields of ``SimConfig`` (court_size, ...).
 
 Observation (``gymnasium.spaces.Dict``):
 

@@ -17,6 +17,8 @@ from typing import Any
 
 from flax import serialization
 
+from wildwalk.replay.durable import atomic_write
+
 log = logging.getLogger(__name__)
 
 _NAME = re.compile(r"^ckpt-(\d{10})\.msgpack$")
@@ -26,18 +28,7 @@ class CorruptCheckpointWarning(UserWarning):
     """A checkpoint file could not be read; an older one is used (the message names it)."""
 
 
-def _atomic_write(path: Path, data: bytes) -> None:
-    tmp = path.with_name(f".tmp-{path.name}")
-    with open(tmp, "wb") as f:
-        f.write(data)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
-    fd = os.open(path.parent, os.O_RDONLY)
-    try:
-        os.fsync(fd)
-    finally:
-        os.close(fd)
+_atomic_write = atomic_write  # older name, used by wildwalk.distributed.client
 
 
 class CheckpointDir:
@@ -55,7 +46,7 @@ class CheckpointDir:
 
     def save(self, state: dict[str, Any], step: int) -> Path:
         path = self.directory / f"ckpt-{int(step):010d}.msgpack"
-        _atomic_write(path, serialization.msgpack_serialize(state))
+        atomic_write(path, serialization.msgpack_serialize(state))
         for old in self.paths()[: -self.keep]:
             if old != path:
                 old.unlink(missing_ok=True)

@@ -170,13 +170,24 @@ class InlineRunner:
         """(env steps, sgd steps, episodes, elapsed seconds) for a fresh or a resumed run."""
         if not self.resume:
             return 0, 0, 0, 0.0
+        # Count every training episode on disk; load into replay only the newest ones that fit in memory.
         env_steps = episodes = 0
-        for episode in self.store.load_all():  # skips (and names) damaged files
-            if not is_training_episode(episode):
+        fits, full, to_load = 0, False, []
+        for path, length, info in reversed(list(self.store.headers())):  # skips (and names) damaged files
+            if info.get("eval", False):
                 continue
-            env_steps += len(episode)
+            env_steps += length
             episodes += 1
-            if not episode.info.get("invalid", False):
+            if full or info.get("invalid", False):
+                continue
+            if to_load and fits + length + 1 > self.replay.capacity:
+                full = True  # older episodes would have been evicted: keep replay a contiguous recent window
+                continue
+            fits += length + 1
+            to_load.append(path)
+        for path in reversed(to_load):
+            episode = self.store.load(path)
+            if episode is not None:
                 self.replay.insert(episode)
         sgd_steps = 0
         found = self.checkpoints.load_latest()
@@ -184,7 +195,7 @@ class InlineRunner:
             state, path = found
             load_learner_state(self.agent.learner, state, path)
             sgd_steps = int(state["counters"]["sgd_steps"])
-            self.replay._rng.bit_generator.state = json.loads(state["replay_rng"])
+            self.replay.set_rng_state(json.loads(state["replay_rng"]))
         rows = read_metrics(self.paths.metrics)
         elapsed = max((row.get("time", 0.0) or 0.0 for row in rows), default=0.0)
         return env_steps, sgd_steps, episodes, float(elapsed)
@@ -204,7 +215,7 @@ class InlineRunner:
                     "sgd_steps": self.limiter.sgd_steps,
                     "episodes": self._episodes,
                 },
-                "replay_rng": json.dumps(self.replay._rng.bit_generator.state),
+                "replay_rng": json.dumps(self.replay.rng_state()),
                 "time": self.elapsed(),
             }
             return self.checkpoints.save(state, step=self.limiter.sgd_steps)
@@ -212,7 +223,7 @@ class InlineRunner:
     # ------------------------------------------------------------------ actor side
     def insert_episode(self, episode: Episode) -> None:
         """An episode collected outside this process (gateway, Ray actor): on disk, then replay and counters."""
-        self._collect(episode)
+        self._collect(episode, evaluation=bool(episode.info.get("eval", False)))
 
     def stop(self) -> None:
         """Ask a running :meth:`run` (in another thread) to stop as if interrupted: checkpoint, then return."""
