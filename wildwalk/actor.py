@@ -14,7 +14,6 @@ actor's seed), passed as ``rng`` on every step — reproducible per actor, and n
 
 from __future__ import annotations
 
-import copy
 import itertools
 import threading
 import time
@@ -63,6 +62,11 @@ def _scalars(info: Mapping[str, Any]) -> dict[str, float]:
     return out
 
 
+def _copy(obs: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
+    """An env may reuse its observation buffers between steps: keep our own copy of each."""
+    return {k: np.array(v) for k, v in obs.items()}
+
+
 def _finite(obs: Mapping[str, np.ndarray]) -> bool:
     return all(np.all(np.isfinite(v)) for v in obs.values() if np.asarray(v).dtype.kind == "f")
 
@@ -108,7 +112,7 @@ class Actor:
         # seed the env once (its own RNG then continues); later resets draw from that stream
         obs, info = self.env.reset(seed=int(self._np_rng.integers(2**31)) if index == 0 else None)
         reset_info = _scalars(info)  # e.g. the stand-up report of a reset-free env
-        observations = [copy.deepcopy(dict(obs))]
+        observations = [_copy(obs)]
         actions, rewards, discounts = [], [], []
         sums: dict[str, float] = {}
         counts: dict[str, int] = {}
@@ -123,7 +127,7 @@ class Actor:
             actions.append(action)
             rewards.append(float(reward))
             discounts.append(0.0 if terminated else 1.0)
-            observations.append(copy.deepcopy(dict(obs)))
+            observations.append(_copy(obs))
             last_info = info
             for key, v in _scalars(info).items():
                 sums[key] = sums.get(key, 0.0) + v

@@ -17,7 +17,10 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "train": ("wildwalk.commands.train", "learn to walk on one machine (actors, replay and learner in one process)"),
     "eval": ("wildwalk.commands.eval", "evaluate a run's latest policy (mean action) and print its metrics"),
     "plot": ("wildwalk.commands.plot", "learning curves of a run as PNG files (vs env steps and experiment time)"),
-    "emulate-op3": ("wildwalk.commands.emulate_op3", "a simulated OP3 behind the real robot's ROS topics (needs a ROS master)"),
+    "video": ("wildwalk.commands.video", "MP4 of a run's latest policy: its camera view beside a third-person view"),
+    "report": ("wildwalk.commands.report", "one self-contained HTML page: config, curves, Table 2, trajectories, video"),
+    "emulate-op3": ("wildwalk.commands.emulate_op3", "a simulated OP3 behind the real robot's ROS topics"),
+    "op3-check": ("wildwalk.commands.op3_check", "drive a real or emulated OP3 in real time; print loop timing"),
     "serve": ("wildwalk.commands.serve", "learner, replay and the robot gateway on one host (robots connect with actor)"),
     "actor": ("wildwalk.commands.actor", "one robot (sim or ROS OP3) feeding a `wildwalk serve` learner over TLS"),
 }

@@ -90,8 +90,10 @@ def test_robot_and_learner_crashes_lose_nothing(tmp_path, tls_dir, tokens):
         learner = wildwalk(*serve_args, "--resume", log=tmp_path / "serve.log")
         lab = robot("lab-op3", "lab")
         procs += [learner, lab]
+        before = len(finished_ids(tmp_path / "spool-lab-op3"))
         wait_for(lambda: sgd_steps(run_dir) > steps, 180, "learning after the resume", [learner, home, lab])
-        time.sleep(2)
+        wait_for(lambda: len(finished_ids(tmp_path / "spool-lab-op3")) > before, 120,
+                 "the restarted robot's episodes", [learner, home, lab])
         for p in (lab, home):  # stop the robots: they end the episode in flight and drain their spools
             p.send_signal(signal.SIGTERM)
         for p in (lab, home):

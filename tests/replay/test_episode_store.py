@@ -13,7 +13,7 @@ def episode(i, length=4):
         actions=np.full((length, 2), 0.5, np.float32),
         rewards=np.arange(length, dtype=np.float32) + i,
         discounts=np.ones(length, np.float32),
-        info={"episode_id": f"e{i}", "actor": 0, "policy_version": i},
+        info={"episode_id": f"e{i}", "actor": 0, "policy_version": np.int64(i), "speed": np.float32(0.5)},
     )
 
 
@@ -48,6 +48,12 @@ def test_corrupt_and_truncated_files_are_skipped_with_named_warning(tmp_path):
     assert [e.info["episode_id"] for e in loaded] == ["e0", "e3"]
     messages = " ".join(str(w.message) for w in record)
     assert paths[1].name in messages and paths[2].name in messages
+    # the cheap header scan a resumed run uses skips the garbage file too (the truncated one may keep its header)
+    with pytest.warns(CorruptEpisodeWarning) as record:
+        headers = list(store.headers())
+    assert paths[2].name in " ".join(str(w.message) for w in record)
+    assert [info["episode_id"] for _, _, info in headers][0] == "e0" and headers[-1][1] == 4
+    assert paths[2] not in [p for p, _, _ in headers]
 
 
 def test_inconsistent_shapes_refused_on_write(tmp_path):

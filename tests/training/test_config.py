@@ -72,3 +72,17 @@ def test_cli_prints_error_without_traceback(capsys):
     assert main(["train", "--agent", "walker", "--run-dir", "/nonexistent/never-created"]) == 2
     err = capsys.readouterr().err
     assert "train.agent" in err and "vision | pose | blind" in err and "Traceback" not in err
+
+
+def test_train_command_precedence_defaults_file_flags(tmp_path):
+    import argparse as ap
+
+    from wildwalk.commands import train
+
+    path = tmp_path / "mine.json"
+    path.write_text(json.dumps({"train": {"steps": 5000, "seed": 7}, "dmpo": {"batch_size": 64}}))
+    parser = ap.ArgumentParser()
+    train.add_arguments(parser)
+    config = train.resolve_config(parser.parse_args(["--config", str(path), "--seed", "3"]))
+    assert (config.train.steps, config.train.seed, config.dmpo.batch_size) == (5000, 3, 64)
+    assert config.replay == RunConfig().replay

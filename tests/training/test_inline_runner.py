@@ -74,7 +74,5 @@ def test_short_run_fills_the_run_directory_contract(tmp_path, capsys):
     resumed = InlineRunner(tiny_config().replace("replay", capacity_steps=450), run_dir, resume=True, quiet=True)
     assert resumed.limiter.env_steps == summary["env_steps"] and resumed.limiter.sgd_steps == summary["sgd_steps"]
     assert resumed.replay.num_steps == 400  # two 200-step episodes (201 slots each) fit in 450
-    newest = {r["episode_id"] for r in train[-2:]}
-    batch = resumed.replay.sample(64)
-    assert batch.observation["proprio"].shape == (64, 3) and newest
+    assert resumed.replay.sample(64).observation["proprio"].shape == (64, 3)
     resumed.metrics.close()

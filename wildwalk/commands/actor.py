@@ -41,6 +41,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 
 def run(args: argparse.Namespace) -> int:
+    stop = threading.Event()
+    for s in (signal.SIGINT, signal.SIGTERM):
+        signal.signal(s, lambda *_: stop.set())
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
     from wildwalk.distributed.auth import read_token_file
     from wildwalk.distributed.client import GatewayClient
@@ -52,9 +55,6 @@ def run(args: argparse.Namespace) -> int:
     client = GatewayClient(args.server, read_token_file(args.token_file), args.ca_cert.read_bytes(),
                            server_name=args.tls_server_name,
                            max_reconnect_s=args.max_backoff_s)
-    stop = threading.Event()
-    for s in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(s, lambda *_: stop.set())
     try:
         link = run_robot(client, args.spool or Path(f"spool-{name}"), robot=args.robot, location=args.location,
                          seed=args.seed, name=name, max_episodes=args.episodes, stop=stop, drain_s=args.drain_s,

@@ -17,10 +17,15 @@ from wildwalk.errors import WildwalkError
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--run-dir", type=Path, required=True, help="the run to evaluate")
     parser.add_argument("--context", default=None,
-                        help="evaluation context of the OP3 court (default: the run's training context)")
+                        help="evaluation context of the OP3 court: nominal | extra-wall | black-floor | robot3 | "
+             "wall-reaction | wall-reaction-open (default: the run's training context)")
     parser.add_argument("--episodes", type=int, default=3, help="evaluation episodes (default: 3)")
     parser.add_argument("--seed", type=int, default=12345, help="seed of the evaluation env (default: 12345)")
     parser.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
+    # wildwalk.eval (issue 8): Table 2 over every evaluation context
+    parser.add_argument("--all-contexts", action="store_true",
+                        help="evaluate in every context (wildwalk.eval.contexts) and write Table 2 as "
+                             "RUN/eval/table2.md and RUN/eval/table2.json")
 
 
 def evaluate(run_dir: Path, context: str | None, episodes: int, seed: int) -> dict:
@@ -29,7 +34,7 @@ def evaluate(run_dir: Path, context: str | None, episodes: int, seed: int) -> di
     from wildwalk.replay import EpisodeStore
     from wildwalk.training.checkpoint import CheckpointDir
     from wildwalk.training.evaluation import summarize
-    from wildwalk.training.inline import build_agent, build_env, load_learner_state
+    from wildwalk.training.inline import build_agent, load_learner_state
 
     if episodes < 1:
         raise WildwalkError(f"--episodes must be >= 1, got {episodes}")
@@ -41,7 +46,11 @@ def evaluate(run_dir: Path, context: str | None, episodes: int, seed: int) -> di
     if found is None:
         raise WildwalkError(f"{run_dir / 'checkpoints'} holds no readable checkpoint yet")
     state, ckpt_path = found
-    env = build_env(config, seed=seed, context=context)
+    # wildwalk.eval (issue 8): the context's env (incl. the fixed-start wall-reaction test), recording true paths
+    from wildwalk.eval.contexts import make_eval_env, nominal_turn_rate, turning_side
+
+    side = turning_side(nominal_turn_rate(run_dir))
+    env, start = make_eval_env(config, context, seed, side)
     agent = build_agent(config, env)
     load_learner_state(agent.learner, state, ckpt_path)
     actor = Actor(env, agent.make_policy(), None, actor_id="eval", seed=seed,
@@ -63,12 +72,20 @@ def evaluate(run_dir: Path, context: str | None, episodes: int, seed: int) -> di
     )
     out_dir = run_dir / "eval"
     out_dir.mkdir(exist_ok=True)
-    (out_dir / f"{summary['context'] or 'default'}-{time.strftime('%Y%m%d-%H%M%S')}.json").write_text(
+    stem = f"{summary['context'] or 'default'}-{time.strftime('%Y%m%d-%H%M%S')}"
+    from wildwalk.eval.metrics import add_trajectories  # wildwalk.eval (issue 8): distance, wall contacts, paths
+
+    add_trajectories(summary, env, config, start, side, out_dir / f"{stem}.trajectories.json")
+    (out_dir / f"{stem}.json").write_text(
         json.dumps(summary, indent=2, sort_keys=True) + "\n")
     return summary
 
 
 def run(args: argparse.Namespace) -> int:
+    if args.all_contexts:  # wildwalk.eval (issue 8)
+        from wildwalk.eval.table import run_all_contexts
+
+        return run_all_contexts(args.run_dir, args.episodes, args.seed, as_json=args.json)
     summary = evaluate(args.run_dir, args.context, args.episodes, args.seed)
     if args.json:
         print(json.dumps(summary, sort_keys=True))

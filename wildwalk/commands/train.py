@@ -16,6 +16,9 @@ from wildwalk.errors import WildwalkError
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
+    parser.usage = ("wildwalk train [--agent vision|pose|blind] [--env op3-court|gym:ENV_ID] [--steps N] "
+                    "[--actors N] [--run-dir DIR] [--resume] [--seed S] [--location NAME] [--sgd-per-env-step R] "
+                    "[--quiet] [--config FILE] [--SETTING VALUE ...]")
     parser.add_argument("--run-dir", type=Path, default=None,
                         help="run directory (default: runs/<env>-<agent>-<date>-<time>)")
     parser.add_argument("--resume", action="store_true",
@@ -24,6 +27,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="a JSON config (sections train, replay, dmpo, task, sim); flags override it")
     parser.add_argument("--quiet", action="store_true", help="plain log lines instead of a live progress bar")
     add_config_arguments(parser)
+    from wildwalk.distributed import ray_runner  # --runner, --ray-address, --locations (Ray imported only to run)
+
+    ray_runner.add_arguments(parser)
 
 
 def resolve_config(args: argparse.Namespace) -> RunConfig:
@@ -53,9 +59,14 @@ def run(args: argparse.Namespace) -> int:
     if run_dir is None:
         env = config.train.env.replace("gym:", "").replace("/", "_")
         run_dir = Path("runs") / f"{env}-{config.train.agent}-{time.strftime('%Y%m%d-%H%M%S')}"
-    from wildwalk.training.inline import InlineRunner  # JAX and the simulator load only now
+    from wildwalk.distributed import ray_runner
 
-    runner = InlineRunner(config, run_dir, resume=args.resume, quiet=args.quiet)
+    if ray_runner.wants_ray(args, config):  # --actors N > 1, --ray-address or --locations: Ray actors
+        runner = ray_runner.from_args(config, run_dir, args)
+    else:
+        from wildwalk.training.inline import InlineRunner  # JAX and the simulator load only now
+
+        runner = InlineRunner(config, run_dir, resume=args.resume, quiet=args.quiet)
     previous = signal.signal(signal.SIGTERM, _terminate_as_interrupt)
     try:
         summary = runner.run()

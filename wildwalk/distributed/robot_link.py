@@ -126,7 +126,8 @@ class RobotLink:
         self._finished_log.close()
 
 
-def _run_config(client: GatewayClient, cache: Path, timeout_s: float, max_backoff_s: float) -> RunConfig:
+def _run_config(client: GatewayClient, cache: Path, timeout_s: float, max_backoff_s: float,
+                stop: threading.Event) -> RunConfig:
     """The run's config from the learner (cached for the next start), or the cached one if the learner is away.
     A robot that has never reached its learner waits for it, backing off, up to ``timeout_s``."""
     backoff, deadline = Backoff(cap_s=max_backoff_s), time.monotonic() + timeout_s
@@ -142,12 +143,12 @@ def _run_config(client: GatewayClient, cache: Path, timeout_s: float, max_backof
                 log.warning("learner at %s unreachable (%s): using the cached run config %s", client.server, exc,
                             cache)
                 return RunConfig.load(cache)
-            if time.monotonic() > deadline:
+            if time.monotonic() > deadline or stop.is_set():
                 raise WildwalkError(f"cannot reach the learner at {client.server} within {timeout_s:.0f} s: "
                                     f"{exc}") from None
             delay = backoff.failed()
             log.info("waiting for the learner at %s (%s); next try in %.1f s", client.server, exc.code.name, delay)
-            time.sleep(delay)
+            stop.wait(delay)
 
 
 def run_robot(client: GatewayClient, spool_dir: str | os.PathLike, robot: str = "sim", location: str | None = None,
@@ -157,7 +158,8 @@ def run_robot(client: GatewayClient, spool_dir: str | os.PathLike, robot: str = 
     """Act with the learner's newest weights until ``stop`` (or ``max_episodes``); returns the (stopped) link."""
     spool_dir = Path(spool_dir)
     spool_dir.mkdir(parents=True, exist_ok=True)
-    config = _run_config(client, spool_dir / "config.json", first_weights_timeout_s, max_backoff_s)
+    stop = stop or threading.Event()
+    config = _run_config(client, spool_dir / "config.json", first_weights_timeout_s, max_backoff_s, stop)
     env = make_robot_env(config, robot, seed=seed, location=location)
     link = RobotLink(client, spool_dir, location=location or getattr(env.unwrapped, "location", None),
                      heartbeat_s=heartbeat_s, seed=seed, compress=config.replay.compress_episodes,
@@ -165,7 +167,6 @@ def run_robot(client: GatewayClient, spool_dir: str | os.PathLike, robot: str = 
     weights = RemoteWeights(client, cache_path=spool_dir / "weights.msgpack", backoff=Backoff(cap_s=max_backoff_s))
     link.weights = weights
     link.start()
-    stop = stop or threading.Event()
     try:
         weights.wait_for_first(first_weights_timeout_s)
         version, params = weights.get_weights()

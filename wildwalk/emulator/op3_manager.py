@@ -173,11 +173,11 @@ class OP3Emulator:
         if reset_req is not None:
             self._reset(reset_req)
         if page_req is not None:
-            with self._lock:
-                self._page_request = None
             if self._module == api.MODULE_ACTION:
-                self._play(page_req, now)
+                self._play(page_req, now)  # clears the request once is_running can tell from _running_until
             else:  # as the real action module: it answers only when enabled
+                with self._lock:
+                    self._page_request = None
                 self.events.append(f"page {page_req} ignored: action_module is not enabled")
         if now < self._running_until:
             frame = self._frame  # the page's physics already ran (see module docstring)
@@ -223,20 +223,20 @@ class OP3Emulator:
         self.events.append(f"reset -> {how}")
 
     def _play(self, page: int, now: float) -> None:
-        if page in (api.PAGE_STOP, api.PAGE_BRAKE):
+        if page in (api.PAGE_STOP, api.PAGE_BRAKE) or page not in PAGES:
             with self._lock:
+                self._page_request = None
                 self._running_until = 0.0
-            self.events.append(f"page {page}: stop")
-            return
-        if page not in PAGES:
-            self.events.append(f"page {page} unknown")
+            known = page in (api.PAGE_STOP, api.PAGE_BRAKE)
+            self.events.append(f"page {page}: stop" if known else f"page {page} unknown")
             return
         duration = KeyframePlayer(PAGES[page], self._frame.joint_pos, speed=self.sim.config.stand_up_speed).duration
-        frame = self.sim.stand_up(page)
+        with self._lock:  # running from now on, before the physics is computed (is_running must never blink)
+            self._running_until = now + duration
+            self._page_request = None
+        self._frame = self.sim.stand_up(page)
         with self._lock:
             self._goal = np.array(PAGES[page].keyframes[-1].pose)
-            self._running_until = now + duration
-        self._frame = frame
         self.events.append(f"page {page} played ({duration:.2f} s)")
 
     def _publish(self, frame: SensorFrame, index: int) -> None:

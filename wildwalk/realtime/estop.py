@@ -71,11 +71,13 @@ class EStop:
         def watch() -> None:
             fd = stream.fileno()
             while not self._stop_listening.is_set():
-                ready, _, _ = select.select([fd], [], [], 0.2)
-                if ready:
-                    line = os.read(fd, 64).decode(errors="replace")
-                    if any(k in line for k in keys) or line.strip() == "":
-                        self.trigger("keyboard")
+                try:
+                    ready, _, _ = select.select([fd], [], [], 0.2)
+                    line = os.read(fd, 64).decode(errors="replace") if ready else None
+                except (OSError, ValueError):  # the terminal went away: nothing more to listen to
+                    return
+                if line is not None and (any(k in line for k in keys) or line.strip() == ""):
+                    self.trigger("keyboard")
 
         threading.Thread(target=watch, name="estop-keyboard", daemon=True).start()
         return True

@@ -41,13 +41,23 @@ class CorruptEpisodeWarning(UserWarning):
 _fsync_dir = fsync_dir  # older name, used by wildwalk.distributed.client
 
 
+def _json_default(value):
+    """NumPy scalars and arrays in an episode's info become plain JSON numbers and lists."""
+    if isinstance(value, np.generic):
+        return value.item()
+    if isinstance(value, np.ndarray):
+        return value.tolist()
+    raise TypeError(f"episode info value {value!r} of type {type(value).__name__} is not JSON-serialisable")
+
+
 def encode_episode(episode: Episode, compress: bool = True) -> bytes:
     """The episode as ``.npz`` bytes (also what a network gateway would send)."""
     arrays = {f"obs.{k}": np.asarray(v) for k, v in episode.observations.items()}
     arrays["actions"] = np.asarray(episode.actions, np.float32)
     arrays["rewards"] = np.asarray(episode.rewards, np.float32)
     arrays["discounts"] = np.asarray(episode.discounts, np.float32)
-    arrays["info"] = np.frombuffer(json.dumps(episode.info, sort_keys=True).encode(), dtype=np.uint8)
+    arrays["info"] = np.frombuffer(json.dumps(episode.info, sort_keys=True, default=_json_default).encode(),
+                                   dtype=np.uint8)
     buf = io.BytesIO()
     (np.savez_compressed if compress else np.savez)(buf, **arrays)
     return buf.getvalue()

@@ -231,9 +231,13 @@ class RosOP3:
         finally:
             self._set_module(api.MODULE_NONE)
             time.sleep(cfg.module_switch_s)
-            frame = self.loop.next_frame(self.loop.tick_index, cfg.tick_timeout_s)
-            self.loop.set_scripted(False, hold_pose=frame.joint_pos)
-            self.last_page = PageReport(page, started, finished, braked, time.monotonic() - start)
+            hold = None
+            try:
+                frame = self.loop.next_frame(self.loop.tick_index, cfg.tick_timeout_s)
+                hold = frame.joint_pos  # hold where the page left the joints, not where they were before it
+            finally:
+                self.loop.set_scripted(False, hold_pose=hold)
+                self.last_page = PageReport(page, started, finished, braked, time.monotonic() - start)
         return frame
 
     def close(self) -> None:

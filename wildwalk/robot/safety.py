@@ -15,7 +15,8 @@ have produced, so sim and real see the same task behaviour:
   robot is falling or down; commands are replaced by the last safe pose so the policy cannot flail on the floor;
 - **non-finite commands** are replaced by the last safe pose;
 - **holds**: an emergency stop, stale sensors, no new command by the tick (a late or stalled policy) — the last
-  safe pose is sent again. :meth:`SafetyLayer.hold_pose` re-anchors it (after a get-up played by the robot's own action module).
+  safe pose is sent again. :meth:`SafetyLayer.hold_pose` re-anchors it (after a get-up played by the robot's own
+  action module).
 
 The layer is pure bookkeeping (no threads, no clock): :class:`wildwalk.realtime.loop.ControlLoop` calls
 :meth:`SafetyLayer.filter` once per tick.
@@ -87,7 +88,8 @@ class SafetyLayer:
         self._last = joint_limits.clip(np.nan_to_num(np.asarray(measured_joint_pos, dtype=np.float64),
                                                      nan=0.0, posinf=0.0, neginf=0.0))
 
-    def filter(self, requested: np.ndarray | None, orientation: np.ndarray | None, hold: str | None = None) -> SafeCommand:
+    def filter(self, requested: np.ndarray | None, orientation: np.ndarray | None,
+               hold: str | None = None) -> SafeCommand:
         """The command to send this tick. ``requested`` None means no new command arrived in time (the policy is
         late or idle: hold); ``hold`` names an outside reason to hold (``"estop"``, ``"stale_sensors"``)."""
         reason = hold

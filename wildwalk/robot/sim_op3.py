@@ -57,6 +57,9 @@ class SimConfig:
     accel_noise: float = 0.05  # m/s², std per frame
     encoder_noise_ticks: float = 0.5  # std before quantisation
     stand_up_speed: float = 1.0  # < 1 plays stand-up motions slower
+    # Evaluation only (wildwalk.eval.contexts, paper Fig. 6): a fixed start (x, y, heading) for every teleport reset
+    # instead of a random one; None: random starts.
+    start_pose: tuple[float, float, float] | None = None
 
     def __post_init__(self) -> None:
         if self.location not in LOCATIONS:
@@ -79,6 +82,9 @@ class SimConfig:
                 raise ConfigError(name, getattr(self, name), "a number >= 0")
         if not self.stand_up_speed > 0:
             raise ConfigError("stand_up_speed", self.stand_up_speed, "a number > 0")
+        if self.start_pose is not None and (len(self.start_pose) != 3
+                                            or not all(math.isfinite(float(v)) for v in self.start_pose)):
+            raise ConfigError("start_pose", self.start_pose, "None or (x, y, heading) in metres and radians")
 
     @property
     def substeps(self) -> int:
@@ -296,6 +302,11 @@ class SimOP3:
 
     def _random_start(self) -> tuple[np.ndarray, float]:
         layout, margin = self.world.layout, self.config.start_margin
+        if self.config.start_pose is not None:  # a fixed evaluation start (SimConfig.start_pose)
+            x, y, heading = (float(v) for v in self.config.start_pose)
+            if not layout.inside(np.array([x, y]), margin=0.15) or layout.distance_to_extra_wall(np.array([x, y])) < 0.15:
+                raise ConfigError("start_pose", self.config.start_pose, "a position in the court clear of its walls")
+            return np.array([x, y]), heading
         for _ in range(1000):
             xy = self._rng.uniform([-layout.half_x + margin, -layout.half_y + margin],
                                    [layout.half_x - margin, layout.half_y - margin])

@@ -298,7 +298,7 @@ class InlineRunner:
                    for i in range(self.local_actors)]
         for th in threads:
             th.start()
-        last_ckpt = last_log = time.monotonic()
+        last_ckpt = last_log = last_progress = time.monotonic()
         log_sgd, log_env, sums, count = self.limiter.sgd_steps, self.limiter.env_steps, {}, 0
         interrupted = False
         try:
@@ -321,7 +321,9 @@ class InlineRunner:
                 elif not self.replay.num_steps:
                     time.sleep(0.05)
                 now = time.monotonic()
-                self.progress.update(self.limiter.env_steps, self.limiter.sgd_steps)
+                if now - last_progress >= 0.25:
+                    self.progress.update(self.limiter.env_steps, self.limiter.sgd_steps)
+                    last_progress = now
                 if now - last_log >= t.log_every_s:
                     self._log_learner(sums, count, now - last_log, log_env, log_sgd)
                     log_sgd, log_env, sums, count, last_log = self.limiter.sgd_steps, self.limiter.env_steps, {}, 0, now

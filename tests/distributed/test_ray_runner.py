@@ -1,0 +1,56 @@
+"""``wildwalk train --actors N`` on a real local Ray instance: robots in two places feed one rate-limited
+learner; actors are added and removed mid-run; a robot whose process is killed is restarted; nothing is lost."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+
+import pytest
+from distributed_helpers import stored_ids, tiny_config
+
+from wildwalk.training.metrics import read_metrics
+
+pytestmark = pytest.mark.slow
+
+
+def test_ray_actors_come_and_go_and_crashed_ones_restart(tmp_path):
+    from wildwalk.distributed.ray_runner import RayRunner
+
+    run_dir = tmp_path / "run"
+    config = tiny_config(steps=6000, actors=2)
+    runner = RayRunner(config, run_dir, quiet=True, locations=["lab", "home"], poll_s=0.2)
+    plan = {"killed": None, "added": None, "removed": False}
+
+    def on_poll(r: RayRunner) -> None:
+        steps = r.status()["env_steps"]
+        if plan["killed"] is None and steps >= 1000:
+            plan["killed"] = "ray-0"
+            os.kill(r.actor_pid("ray-0"), signal.SIGKILL)  # a robot's process dies mid-episode
+        elif plan["added"] is None and steps >= 2000:
+            plan["added"] = r.add_actor("garden")
+        elif not plan["removed"] and steps >= 3500:
+            r.remove_actor("ray-1")
+            plan["removed"] = True
+
+    summary = runner.run(on_poll=on_poll)
+    assert plan["killed"] and plan["added"] == "ray-2" and plan["removed"]
+    assert not summary["interrupted"] and summary["env_steps"] >= 6000
+    # the learner is rate-limited on the sum of every actor's steps
+    assert 0 < summary["sgd_steps"] <= 0.25 * summary["env_steps"]
+
+    events = [json.loads(line) for line in (run_dir / "actors.jsonl").read_text().splitlines()]
+    kinds = [(e["event"], e["actor"]) for e in events]
+    assert ("restarted", "ray-0") in kinds and ("added", "ray-2") in kinds and ("removed", "ray-1") in kinds
+    assert summary["actors"]["ray-0"]["restarts"] == 1
+
+    # per-actor metrics, and every episode counted is on disk once
+    rows = [r for r in read_metrics(run_dir / "metrics.jsonl") if r.get("eval") is False]
+    assert {r["actor"] for r in rows} == {"ray-0", "ray-1", "ray-2"}
+    assert {r["location"] for r in rows} == {"lab", "home", "garden"}
+    on_disk = stored_ids(run_dir / "episodes")
+    assert len(on_disk) == len(set(on_disk))
+    assert {r["episode_id"] for r in rows} <= set(on_disk)
+    assert sum(r["episode_length"] for r in rows) == sum(
+        1 for _ in range(0)) + rows[-1]["env_steps"] if rows else True

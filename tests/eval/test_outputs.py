@@ -1,0 +1,109 @@
+"""Figures, video and the HTML report produced from a tiny real run contain what they claim."""
+
+from __future__ import annotations
+
+import base64
+import html
+import json
+import re
+
+import imageio.v2 as imageio
+import numpy as np
+import pytest
+from scipy import stats
+
+from wildwalk.eval.figures import (court_figures, distributed_rewards, eval_curve, learning_curves, mean_and_band,
+                                   per_robot, uptime_rewards)
+from wildwalk.eval.report import build_report, ensure_evaluations
+from wildwalk.eval.video import HEIGHT, THIRD_PERSON_WIDTH, record_video
+from wildwalk.training.metrics import read_metrics
+
+
+def _png(path):
+    image = imageio.imread(path)
+    assert image.ndim == 3 and image.shape[0] >= 300 and image.shape[1] >= 500, image.shape
+    assert image[..., :3].std() > 10  # something is drawn
+    return image
+
+
+def test_learning_curves_and_confidence_band(tiny_run, tmp_path):
+    curve = eval_curve(tiny_run, "nominal")
+    evals = [r for r in read_metrics(tiny_run / "metrics.jsonl") if r.get("eval") is True]
+    assert len(curve["env_steps"]) == len({r["env_steps"] for r in evals}) > 0
+    assert np.all(curve["experiment_hours"] > 0)
+
+    paths = learning_curves({"blind": [tiny_run]}, tmp_path)
+    assert [p.name for p in paths] == ["fig4_return_vs_env_steps.png", "fig4_return_vs_experiment_time.png"]
+    for p in paths:
+        assert _png(p).shape[1] > 1000  # two panels side by side
+
+    x = curve["env_steps"]
+    seeds = [(x, curve["return"]), (x, curve["return"] + 1.0), (x, curve["return"] - 0.5)]
+    grid, mean, lower, upper = mean_and_band(seeds, points=5)
+    ys = np.stack([np.interp(grid, sx, sy) for sx, sy in seeds])
+    half = stats.t.ppf(0.975, 2) * ys.std(axis=0, ddof=1) / np.sqrt(3)
+    assert np.allclose(mean, ys.mean(axis=0)) and np.allclose(upper - mean, half) and np.allclose(mean - lower, half)
+
+
+def test_per_robot_curves_show_downtime_as_gaps(tiny_run, tmp_path):
+    rows = [r for r in read_metrics(tiny_run / "metrics.jsonl") if r.get("eval") is False]
+    assert {r["actor"] for r in rows} == {0, 1}
+    assert not any(r["down"].any() for r in per_robot(rows).values())  # both robots ran throughout
+
+    # take robot 1 "down for repairs" in the middle third of the run: its rows there disappear
+    t0, t1 = min(r["time"] for r in rows), max(r["time"] for r in rows)
+    lo, hi = t0 + (t1 - t0) / 3, t0 + 2 * (t1 - t0) / 3
+    kept = [r for r in rows if not (r["actor"] == 1 and lo < r["time"] < hi)]
+    robots = per_robot(kept, gap_s=(hi - lo) / 2)
+    assert robots[0]["down"].sum() == 0 and robots[1]["down"].sum() == 1
+    span = robots[1]["time"][-1] - robots[1]["time"][0]
+    assert robots[1]["uptime"][-1] < span  # downtime does not count as uptime
+
+    (tmp_path / "repaired").mkdir()
+    (tmp_path / "repaired" / "metrics.jsonl").write_text("".join(json.dumps(r) + "\n" for r in kept))
+    _png(distributed_rewards(tmp_path / "repaired", tmp_path / "fig5_left.png", sim_run=tiny_run,
+                             gap_s=(hi - lo) / 2))
+    _png(uptime_rewards(tmp_path / "repaired", tmp_path / "fig5_right.png", single_run=tiny_run))
+
+
+def test_video_shows_both_views(tiny_run, tmp_path):
+    info = record_video(tiny_run, tmp_path / "policy.mp4", context="extra-wall", max_steps=15)
+    assert info["episode_length"] == 15 and info["frames"] == 16  # the reset frame and one per step
+    reader = imageio.get_reader(tmp_path / "policy.mp4")
+    frames = [f for f in reader]
+    assert len(frames) == 16 and reader.get_meta_data()["fps"] == 20
+    assert frames[0].shape == (HEIGHT, HEIGHT + THIRD_PERSON_WIDTH, 3)
+    ego, third = frames[-1][:, :HEIGHT], frames[-1][:, HEIGHT:]
+    assert ego.std() > 5 and third.std() > 5
+
+
+def test_report_embeds_figures_table_and_video(tiny_run):
+    ensure_evaluations(tiny_run, episodes=1, seed=11)
+    figures = court_figures(tiny_run, tiny_run / "figs")
+    assert [p.name for p in figures] == ["fig3_trajectories.png", "fig6_wall_reaction.png"]
+    for p in figures:
+        _png(p)
+
+    page = build_report(tiny_run, video_steps=10).read_text()
+    embedded = dict(re.findall(r'data-file="([^"]+)" src="data:[a-z]+/[a-z0-9]+;base64,([^"]+)"', page))
+    expected = {"plots/return_vs_env_steps.png", "plots/return_vs_experiment_time.png",
+                "report/fig5_rewards_per_robot.png", "report/fig5_reward_vs_uptime.png",
+                "report/fig3_trajectories.png", "report/fig6_wall_reaction.png", "videos/policy.mp4"}
+    assert expected <= set(embedded)
+    for name in expected:  # each embedded asset is exactly the file it names
+        assert base64.b64decode(embedded[name]) == (tiny_run / name).read_bytes()
+    table = json.loads((tiny_run / "eval" / "table2.json").read_text())
+    assert len(table["rows"]) == 6
+    for row in table["rows"]:
+        assert row["label"] in page and row["source"] in page
+        assert f"{row['per_step_reward_mean']:.3f} ± {row['per_step_reward_std']:.3f}" in page
+    config = json.loads((tiny_run / "config.json").read_text())
+    shown = re.search(r'<pre id="config">(.*?)</pre>', page, re.S).group(1)
+    assert json.loads(html.unescape(shown)) == config
+
+
+@pytest.mark.parametrize("name", ["report", "video"])
+def test_commands_are_registered(name):
+    from wildwalk.cli import COMMANDS
+
+    assert name in COMMANDS

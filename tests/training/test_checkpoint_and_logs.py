@@ -1,0 +1,54 @@
+"""Checkpoints (atomic, newest readable wins, damaged newest skipped with a named warning), metrics.jsonl rows,
+and the plain progress log of ``--quiet``."""
+
+import json
+
+import numpy as np
+import pytest
+
+from wildwalk.training.checkpoint import CheckpointDir, CorruptCheckpointWarning
+from wildwalk.training.metrics import MetricsLogger, read_metrics
+from wildwalk.training.progress import TrainingProgress
+
+
+def state(step):
+    return {"learner": {"params": {"w": np.full((3, 2), step, np.float32)}, "sgd_steps": step},
+            "counters": {"env_steps": 4 * step, "sgd_steps": step}}
+
+
+def test_checkpoints_keep_newest_and_fall_back_past_a_damaged_one(tmp_path):
+    ckpts = CheckpointDir(tmp_path, keep=2)
+    for step in (10, 20, 30):
+        ckpts.save(state(step), step)
+    assert [p.name for p in ckpts.paths()] == ["ckpt-0000000020.msgpack", "ckpt-0000000030.msgpack"]
+    loaded, path = ckpts.load_latest()
+    assert loaded["counters"]["sgd_steps"] == 30
+    np.testing.assert_array_equal(loaded["learner"]["params"]["w"], np.full((3, 2), 30, np.float32))
+    data = path.read_bytes()
+    path.write_bytes(data[: len(data) // 3])  # e.g. a disk that lied about fsync
+    with pytest.warns(CorruptCheckpointWarning, match=path.name):
+        loaded, older = ckpts.load_latest()
+    assert loaded["counters"]["sgd_steps"] == 20 and older.name == "ckpt-0000000020.msgpack"
+    assert not list(tmp_path.glob(".tmp-*"))
+
+
+def test_metrics_rows_are_valid_json_with_nonfinite_as_null(tmp_path):
+    logger = MetricsLogger(tmp_path)
+    logger.write({"env_steps": np.int64(5), "episode_return": np.float32(1.5), "loss": float("nan"), "eval": False},
+                 tb_prefix="train", tb_step=5)
+    logger.close()
+    (tmp_path / "metrics.jsonl").open("a").write('{"cut short by a ki')  # a kill mid-line
+    rows = read_metrics(tmp_path / "metrics.jsonl")
+    assert rows == [{"env_steps": 5, "episode_return": 1.5, "loss": None, "eval": False}]
+    for line in (tmp_path / "metrics.jsonl").read_text().splitlines()[:1]:
+        json.loads(line)
+    assert list(tmp_path.glob("events.out.tfevents.*"))
+
+
+def test_quiet_progress_prints_plain_lines(capsys):
+    progress = TrainingProgress(total_steps=1000, quiet=True, log_every_s=0.0)
+    progress.episode(12.5)
+    progress.update(100, 25)
+    progress.close()
+    err = capsys.readouterr().err
+    assert "env steps 100/1,000" in err and "sgd steps 25" in err and "recent return 12.5" in err and "ETA" in err
