@@ -23,6 +23,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "op3-check": ("wildwalk.commands.op3_check", "drive a real or emulated OP3 in real time; print loop timing"),
     "serve": ("wildwalk.commands.serve", "learner, replay and the robot gateway on one host (robots connect with actor)"),
     "actor": ("wildwalk.commands.actor", "one robot (sim or ROS OP3) feeding a `wildwalk serve` learner over TLS"),
+    "bench": ("wildwalk.commands.bench", "performance figures: simulation, rendering, learner, inference, replay, gateway"),
 }
 
 

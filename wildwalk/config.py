@@ -65,13 +65,13 @@ class TrainConfig:
     env: str = "op3-court"  # "op3-court" or "gym:ENV_ID"
     agent: str = "vision"  # vision | pose | blind (OP3 court only)
     steps: int = 1_000_000  # environment steps to collect in total (a resumed run counts what it has)
-    seed: int = 0
+    seed: int = 0  # seeds the agent, the replay sampler and each actor's env and exploration
     location: str | None = None  # the court's location (OP3 court; None: the env's default)
     context: str | None = None  # the env's context for training episodes (None: the default)
-    actors: int = 1
+    actors: int = 1  # actor threads, each with its own env (one machine)
     checkpoint_interval_s: float = 300.0  # the learner's full state at most this long apart (and at exit)
     eval_every_steps: int = 20_000  # evaluation episodes (mean action) every this many env steps; 0: never
-    eval_episodes: int = 1
+    eval_episodes: int = 1  # episodes per periodic evaluation
     log_every_s: float = 10.0  # learner diagnostics and throughput rows in metrics.jsonl / TensorBoard
 
     def __post_init__(self) -> None:
@@ -276,6 +276,20 @@ def _flag_names() -> dict[tuple[str, str], str]:
     return flags
 
 
+def _field_comments(cls: type) -> dict[str, str]:
+    """The ``# comment`` after each field in a config class's source: the help text of its flag, so the defaults'
+    explanations live in one place (the dataclass) and --help cannot drift from them."""
+    import inspect
+    import re
+
+    try:
+        source = inspect.getsource(cls)
+    except (OSError, TypeError):
+        return {}
+    pattern = re.compile(r"^\s+(\w+)\s*:[^#=]+=[^#]*#\s*(.+?)\s*$")
+    return {m.group(1): m.group(2) for line in source.splitlines() if (m := pattern.match(line))}
+
+
 def add_config_arguments(parser: argparse.ArgumentParser) -> None:
     """One flag per config field, defaulting to "not given" so a config file or a resumed run's config.json keeps
     its values unless a flag overrides them."""
@@ -285,6 +299,7 @@ def add_config_arguments(parser: argparse.ArgumentParser) -> None:
             continue
         group = parser.add_argument_group(f"{section} settings")
         defaults = cls()
+        comments = _field_comments(cls)
         for f in dataclasses.fields(cls):
             flag = flags[(section, f.name)]
             group.add_argument(
@@ -292,7 +307,7 @@ def add_config_arguments(parser: argparse.ArgumentParser) -> None:
                 dest=f"cfg__{section}__{f.name}",
                 default=argparse.SUPPRESS,
                 metavar=f.name.upper(),
-                help=f"(default: {getattr(defaults, f.name)!r})",
+                help=(comments.get(f.name, "") + f" (default: {getattr(defaults, f.name)!r})").strip().replace("%", "%%"),
             )
 
 

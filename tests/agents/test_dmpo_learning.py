@@ -36,7 +36,7 @@ SEED = 0
 TRAIN_EPISODES = 25  # 200 steps each: 5,000 environment steps
 SGD_PER_ENV_STEP = 1.0
 WARMUP_EPISODES = 2
-EVAL_EPISODES = 5
+EVAL_EPISODES = 10
 THRESHOLD = -400.0  # mean evaluation return; random ≈ -1200, a learned swing-up ≈ -150
 
 

@@ -19,7 +19,7 @@ def test_ray_actors_come_and_go_and_crashed_ones_restart(tmp_path):
     from wildwalk.distributed.ray_runner import RayRunner
 
     run_dir = tmp_path / "run"
-    config = tiny_config(steps=6000, actors=2)
+    config = tiny_config(steps=6000, actors=2).replace("replay", actors_wait=True)  # exact ratio in sim
     runner = RayRunner(config, run_dir, quiet=True, locations=["lab", "home"], poll_s=0.2)
     plan = {"killed": None, "added": None, "removed": False}
 
@@ -51,6 +51,5 @@ def test_ray_actors_come_and_go_and_crashed_ones_restart(tmp_path):
     assert {r["location"] for r in rows} == {"lab", "home", "garden"}
     on_disk = stored_ids(run_dir / "episodes")
     assert len(on_disk) == len(set(on_disk))
-    assert {r["episode_id"] for r in rows} <= set(on_disk)
-    assert sum(r["episode_length"] for r in rows) == sum(
-        1 for _ in range(0)) + rows[-1]["env_steps"] if rows else True
+    assert {r["episode_id"] for r in rows} == set(on_disk)
+    assert sum(r["episode_length"] for r in rows) == summary["env_steps"]

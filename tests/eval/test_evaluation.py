@@ -19,6 +19,10 @@ from wildwalk.sim.locations import get_context, get_location
 from wildwalk.task.config import TaskConfig
 
 
+def _cross(a, b) -> float:
+    return float(a[0] * b[1] - a[1] * b[0])
+
+
 @pytest.mark.parametrize("side", ["right", "left"])
 def test_wall_reaction_start_has_the_wall_on_the_turning_side(side):
     layout = make_layout(get_location("lab"), get_context("extra-wall"), None)
@@ -28,10 +32,10 @@ def test_wall_reaction_start_has_the_wall_on_the_turning_side(side):
     assert layout.distance_to_extra_wall(xy) == pytest.approx(WALL_OFFSET)
     (ax, ay), (bx, by) = layout.extra_wall
     forward = np.array([math.cos(heading), math.sin(heading)])
-    assert abs(np.cross(forward, [bx - ax, by - ay])) < 1e-9  # walking along the wall
+    assert abs(_cross(forward, [bx - ax, by - ay])) < 1e-9  # walking along the wall
     to_wall = np.array([ax, xy[1]]) - xy if ax == bx else np.array([xy[0], ay]) - xy
     # z of forward x to_wall: negative = the wall is on the right
-    assert (np.cross(forward, to_wall) < 0) == (side == "right")
+    assert (_cross(forward, to_wall) < 0) == (side == "right")
     assert turning_side(0.3) == "left" and turning_side(-0.3) == "right" and turning_side(None) == "right"
 
 

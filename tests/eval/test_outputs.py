@@ -13,7 +13,7 @@ import pytest
 from scipy import stats
 
 from wildwalk.eval.figures import (court_figures, distributed_rewards, eval_curve, learning_curves, mean_and_band,
-                                   per_robot, uptime_rewards)
+                                   per_robot, uptime_rewards, with_gaps)
 from wildwalk.eval.report import build_report, ensure_evaluations
 from wildwalk.eval.video import HEIGHT, THIRD_PERSON_WIDTH, record_video
 from wildwalk.training.metrics import read_metrics
@@ -27,9 +27,11 @@ def _png(path):
 
 
 def test_learning_curves_and_confidence_band(tiny_run, tmp_path):
-    curve = eval_curve(tiny_run, "nominal")
-    evals = [r for r in read_metrics(tiny_run / "metrics.jsonl") if r.get("eval") is True]
-    assert len(curve["env_steps"]) == len({r["env_steps"] for r in evals}) > 0
+    ensure_evaluations(tiny_run, episodes=1, seed=11)
+    curve = eval_curve(tiny_run, "nominal")  # the run's periodic evaluations and `wildwalk eval nominal` results
+    periodic = {r["env_steps"] for r in read_metrics(tiny_run / "metrics.jsonl") if r.get("eval") is True}
+    saved = {json.loads(p.read_text())["env_steps"] for p in (tiny_run / "eval").glob("nominal-*[0-9].json")}
+    assert saved and set(curve["env_steps"]) == periodic | saved
     assert np.all(curve["experiment_hours"] > 0)
 
     paths = learning_curves({"blind": [tiny_run]}, tmp_path)
@@ -47,22 +49,25 @@ def test_learning_curves_and_confidence_band(tiny_run, tmp_path):
 
 def test_per_robot_curves_show_downtime_as_gaps(tiny_run, tmp_path):
     rows = [r for r in read_metrics(tiny_run / "metrics.jsonl") if r.get("eval") is False]
-    assert {r["actor"] for r in rows} == {0, 1}
+    first, second = sorted({r["actor"] for r in rows}, key=str)  # exactly two robots
     assert not any(r["down"].any() for r in per_robot(rows).values())  # both robots ran throughout
 
-    # take robot 1 "down for repairs" in the middle third of the run: its rows there disappear
-    t0, t1 = min(r["time"] for r in rows), max(r["time"] for r in rows)
-    lo, hi = t0 + (t1 - t0) / 3, t0 + 2 * (t1 - t0) / 3
-    kept = [r for r in rows if not (r["actor"] == 1 and lo < r["time"] < hi)]
-    robots = per_robot(kept, gap_s=(hi - lo) / 2)
-    assert robots[0]["down"].sum() == 0 and robots[1]["down"].sum() == 1
-    span = robots[1]["time"][-1] - robots[1]["time"][0]
-    assert robots[1]["uptime"][-1] < span  # downtime does not count as uptime
+    # the second robot is stopped for repairs for an hour after its first episode: the rest of its episodes come
+    # an hour later, while the first robot's are unchanged
+    hour = 3600.0
+    start = min(r["time"] for r in rows if r["actor"] == second)
+    kept = [{**r, "time": r["time"] + hour} if r["actor"] == second and r["time"] > start else r for r in rows]
+    robots = per_robot(kept)
+    assert len(robots[second]["time"]) >= 2
+    assert robots[first]["down"].sum() == 0 and robots[second]["down"].sum() == 1
+    span = robots[second]["time"][-1] - robots[second]["time"][0]
+    assert robots[second]["uptime"][-1] < span - hour + 60  # the downtime does not count as uptime
+    x, _ = with_gaps(robots[second]["env_steps"], robots[second]["return"], robots[second]["down"])
+    assert np.isnan(x).sum() == 1  # one break in the second robot's line
 
     (tmp_path / "repaired").mkdir()
     (tmp_path / "repaired" / "metrics.jsonl").write_text("".join(json.dumps(r) + "\n" for r in kept))
-    _png(distributed_rewards(tmp_path / "repaired", tmp_path / "fig5_left.png", sim_run=tiny_run,
-                             gap_s=(hi - lo) / 2))
+    _png(distributed_rewards(tmp_path / "repaired", tmp_path / "fig5_left.png", sim_run=tiny_run))
     _png(uptime_rewards(tmp_path / "repaired", tmp_path / "fig5_right.png", single_run=tiny_run))
 
 

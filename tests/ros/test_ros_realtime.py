@@ -152,3 +152,20 @@ def test_loop_timing_is_reported_and_a_late_policy_holds(robot):
     assert actor.operator.asked == ["change the battery of emulated-op3"]
     ops = summary["operations"]
     assert ops["battery_changes"] == 1 and ops["uptime_s"] > 2.5
+
+
+def test_op3_check_command_reports_the_loop(emulator, tmp_path):
+    import json
+    import os
+    import subprocess
+    import sys
+
+    log = tmp_path / "ops.jsonl"
+    out = subprocess.run([sys.executable, "-m", "wildwalk.cli", "op3-check", "--seconds", "4", "--json",
+                          "--stale-after", "0.5", "--log", str(log), "--robot-id", "emu"],
+                         capture_output=True, text=True, timeout=120, env=os.environ.copy())
+    assert out.returncode == 0, out.stderr[-2000:]
+    summary = json.loads(out.stdout.strip().splitlines()[-1])
+    assert summary["steps"] > 20 and summary["loop"]["counts"]["ticks"] > 40
+    assert summary["loop"]["jitter_ms"]["n"] > 40 and summary["estop"] is None
+    assert '"robot": "emu"' in log.read_text()

@@ -77,6 +77,18 @@ def test_hold_pose_reanchors_after_a_scripted_motion():
     np.testing.assert_array_equal(layer.filter(None, UPRIGHT).targets, standing)
 
 
+def test_the_rate_bound_follows_the_runs_action_filter():
+    """A run with a weaker filter (α 0.3) moves joints faster; its commands must still pass unclamped."""
+    task = TaskConfig(action_filter=0.3)
+    pipeline = SafeActionPipeline(JOINT_LOWER, JOINT_UPPER, WALK_READY, task.action_filter)
+    pipeline.reset(WALK_READY)
+    layer = SafetyLayer(SafetyConfig.for_task(task), initial_pose=WALK_READY)
+    command = pipeline(np.ones(20))
+    sent = layer.filter(command, UPRIGHT)
+    assert not sent.clipped
+    assert SafetyLayer(initial_pose=WALK_READY).filter(command, UPRIGHT).clipped  # the default α 0.64 would clamp
+
+
 def test_config_is_validated():
     with pytest.raises(ConfigError, match="action_filter"):
         SafetyConfig(action_filter=1.0)

@@ -77,3 +77,29 @@ def test_actions_rescaled_to_unit_box():
 def test_bad_env_name_names_field():
     with pytest.raises(ConfigError, match="'env'"):
         make_env("pendulum")
+
+
+def test_nan_observation_stops_and_flags_the_episode():
+    import gymnasium
+
+    class NaNAt(gymnasium.ObservationWrapper):
+        """A sensor that starts reporting NaN at step 5."""
+
+        def __init__(self, env):
+            super().__init__(env)
+            self.t = 0
+
+        def reset(self, **kw):
+            self.t = 0
+            return super().reset(**kw)
+
+        def step(self, action):
+            self.t += 1
+            return super().step(action)
+
+        def observation(self, obs):
+            return {"proprio": np.full(3, np.nan, np.float32)} if self.t >= 5 else obs
+
+    env = NaNAt(make_env("gym:Pendulum-v1"))
+    e = Actor(env, RandomPolicy(1), None, seed=0).run_episode()
+    assert len(e) == 5 and e.info["invalid"] and e.info["fault"]

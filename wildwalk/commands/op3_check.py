@@ -42,6 +42,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--policy", default="sway", choices=POLICIES)
     parser.add_argument("--robot-id", default="op3", help="name in the operations log")
     parser.add_argument("--stale-after", type=float, default=0.2, help="seconds before sensors count as stale")
+    parser.add_argument("--battery-every-s", type=float, default=1800.0,
+                        help="robot on-time between battery-change prompts (default 1800)")
     parser.add_argument("--log", default=None, help="append operations events (JSON lines) to this file")
     parser.add_argument("--no-camera", action="store_true", help="do not subscribe to the camera")
     parser.add_argument("--json", action="store_true", help="print the summary as one JSON object")
@@ -59,7 +61,8 @@ def run(args: argparse.Namespace) -> int:
     interactive = robot.estop.listen_keyboard()
     try:
         env = OP3CourtEnv(agent="blind", robot=robot)
-        ops = OperationsLog(OperationsConfig(robot_id=args.robot_id, log_path=args.log))
+        ops = OperationsLog(OperationsConfig(robot_id=args.robot_id, battery_every_s=args.battery_every_s,
+                                             log_path=args.log))
         actor = RealtimeActor(env, robot, ScriptedPolicy(args.policy), operations=ops,
                               operator=ConsoleOperator() if interactive else UnattendedOperator(),
                               config=RealtimeActorConfig(), actor_id=args.robot_id)

@@ -17,7 +17,7 @@ from typing import Any
 from wildwalk.config import RunConfig
 from wildwalk.distributed.auth import ServerTLS, TokenFile
 from wildwalk.distributed.robots import RobotRegistry
-from wildwalk.distributed.server import (DEFAULT_HOST, DEFAULT_MAX_EPISODE_BYTES, DEFAULT_PORT, GatewayServer,
+from wildwalk.distributed.server import (DEFAULT_HOST, BackendClosed, DEFAULT_MAX_EPISODE_BYTES, DEFAULT_PORT, GatewayServer,
                                          known_episode_ids)
 from wildwalk.distributed.validation import EpisodeSpec
 from wildwalk.types import Episode
@@ -35,9 +35,14 @@ class RunnerBackend:
         self._closed = threading.Event()
 
     def insert_episode(self, episode: Episode) -> None:
+        from wildwalk.training.inline import RunnerClosed
+
         if self._closed.is_set():
-            raise RuntimeError("the learner is shutting down")  # not acknowledged: the robot keeps it and retries
-        self.runner.insert_episode(episode)
+            raise BackendClosed("the learner is shutting down")
+        try:
+            self.runner.insert_episode(episode)  # RunnerClosed is raised before anything is written
+        except RunnerClosed as exc:
+            raise BackendClosed(str(exc)) from None
 
     def get_weights(self) -> tuple[int, Any]:
         return self.runner.weights.get_weights()

@@ -68,15 +68,19 @@ class LearnerService:
         """Before an episode: False while the actor must wait (``replay.actors_wait``) or once training is done."""
         if self.summary is not None or self.runner.limiter.closed:
             return False
+        if self.runner.limiter.env_steps >= self.runner.config.train.steps:
+            return False  # the step target is reached: robots stop between episodes, the learner finishes
         return self.runner.limiter.wait_for_actor(timeout=timeout_s)
 
     def insert_episode(self, episode) -> int:
         """Durable first (the runner writes the file), then replay and the counters; returns the env steps.
         After training ended an episode still in flight is only stored (a resumed run counts it)."""
-        if self.summary is not None or self.error is not None:
-            self.runner.store.write(episode)
-        else:
+        from wildwalk.training.inline import RunnerClosed
+
+        try:
             self.runner.insert_episode(episode)
+        except RunnerClosed:
+            self.runner.store.write(episode)  # nothing was written yet: store it now, a resumed run counts it
         return self.runner.limiter.env_steps
 
     def status(self) -> dict[str, Any]:
@@ -106,6 +110,7 @@ class RobotService:
                            actor_id=actor_id, seed=seed, location=location)
         self._stop = threading.Event()
         self.episodes = self.steps = 0
+        self.steps_target = config.train.steps
 
     def run(self, max_episodes: int | None = None) -> dict[str, int]:
         import ray
@@ -119,7 +124,8 @@ class RobotService:
             while not self._stop.is_set():
                 if ray.get(self.learner.may_act.remote(1.0)):
                     return True
-                if ray.get(self.learner.status.remote())["done"]:
+                status = ray.get(self.learner.status.remote())
+                if status["done"] or status["env_steps"] >= self.steps_target:
                     return False
             return False
 

@@ -44,6 +44,11 @@ MAX_EPISODE_ID = 128
 GRPC_MESSAGE_BYTES = 4 << 20
 
 
+class BackendClosed(Exception):
+    """The backend takes no more episodes (the learner is stopping); nothing was written. The robot is told
+    UNAVAILABLE, keeps the episode in its spool and sends it again to the restarted learner."""
+
+
 class LearnerBackend(Protocol):
     """What the gateway needs from a learner."""
 
@@ -198,7 +203,10 @@ class GatewayServicer(pb_grpc.GatewayServicer):
         with id_lock:  # a racing retry of the same id waits here, then finds it stored
             if episode_id in self._stored:
                 return self._ack(episode_id, duplicate=True)
-            self.backend.insert_episode(episode)  # durable when it returns
+            try:
+                self.backend.insert_episode(episode)  # durable when it returns
+            except BackendClosed as exc:
+                raise _Refused(grpc.StatusCode.UNAVAILABLE, f"episode {episode_id} not taken: {exc}") from None
             with self._lock:
                 self._stored.add(episode_id)
                 self._id_locks.pop(episode_id, None)

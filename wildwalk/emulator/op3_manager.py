@@ -32,6 +32,7 @@ Where it differs from the real op3_manager (besides the service types, see :mod:
 
 from __future__ import annotations
 
+import collections
 import dataclasses
 import threading
 import time
@@ -84,6 +85,8 @@ class OP3Emulator:
         from wildwalk.robot.sim_op3 import SimConfig, SimOP3
 
         self.config = config
+        self._owns_transport = transport is None
+        self.transport = RosTransport(config.node_name) if transport is None else transport  # fails fast: no master
         self.sim = SimOP3(SimConfig(location=config.location, camera=config.camera,
                                     sensor_noise=config.sensor_noise, image_size=config.camera_size),
                           seed=config.seed)
@@ -91,17 +94,17 @@ class OP3Emulator:
         self.stats = LoopStats(self.control_dt)
         self._lock = threading.Lock()
         self._module = api.MODULE_NONE
-        self._module_request: str | None = None
         self._goal = np.array(WALK_READY)
-        self._page_request: int | None = None
-        self._reset_request: str | None = config.start if config.start != "stand" else None
+        # Module switches, pages and resets, in the order they arrived (a brake sent just before the switch back
+        # to `none` must reach the action module while it is still enabled).
+        self._requests: collections.deque[tuple[str, object]] = collections.deque()
+        if config.start != "stand":
+            self._requests.append(("reset", config.start))
         self._pause_until = 0.0
         self._running_until = 0.0
         self._frame: SensorFrame = self.sim.observe()
         self._prev_q = self._frame.joint_pos.copy()
         self.events: list[str] = []  # what happened, for the log at exit
-        self._owns_transport = transport is None
-        self.transport = RosTransport(config.node_name) if transport is None else transport
         t = self.transport
         self._is_running_type = api.is_running_service_type()
         for topic, kind in ((api.PRESENT_JOINT_STATES, "sensor_msgs/JointState"), (api.IMU, "sensor_msgs/Imu"),
@@ -120,20 +123,20 @@ class OP3Emulator:
     # ----- ROS callbacks (middleware threads): record requests only ---------------------------------------------
     def _on_goal(self, msg) -> None:
         with self._lock:
-            if self._module == api.MODULE_NONE and self._module_request in (None, api.MODULE_NONE):
+            if self._module == api.MODULE_NONE:
                 api.joint_positions(msg, self._goal)
 
     def _on_module(self, msg) -> None:
         with self._lock:
-            self._module_request = str(msg.data)
+            self._requests.append(("module", str(msg.data)))
 
     def _on_page(self, msg) -> None:
         with self._lock:
-            self._page_request = int(msg.data)
+            self._requests.append(("page", int(msg.data)))
 
     def _on_reset(self, msg) -> None:
         with self._lock:
-            self._reset_request = str(msg.data)
+            self._requests.append(("reset", str(msg.data)))
 
     def _on_pause(self, msg) -> None:
         with self._lock:
@@ -142,7 +145,8 @@ class OP3Emulator:
 
     def _on_is_running(self, request):
         with self._lock:
-            running = self._page_request is not None or time.monotonic() < self._running_until
+            pending = any(kind == "page" and int(value) >= 0 for kind, value in self._requests)
+            running = pending or time.monotonic() < self._running_until
         return api.is_running_response(self._is_running_type, running)
 
     # ----- the cycle -------------------------------------------------------------------------------------------
@@ -164,21 +168,23 @@ class OP3Emulator:
         """One 50 ms cycle: apply requests, advance the simulated robot, publish its sensors."""
         now = time.monotonic()
         with self._lock:
-            module_req, self._module_request = self._module_request, None
-            reset_req, self._reset_request = self._reset_request, None
-            page_req = self._page_request
             paused = now < self._pause_until
-        if module_req is not None and module_req != self._module:
-            self._switch_module(module_req)
-        if reset_req is not None:
-            self._reset(reset_req)
-        if page_req is not None:
-            if self._module == api.MODULE_ACTION:
-                self._play(page_req, now)  # clears the request once is_running can tell from _running_until
-            else:  # as the real action module: it answers only when enabled
-                with self._lock:
-                    self._page_request = None
-                self.events.append(f"page {page_req} ignored: action_module is not enabled")
+        while True:
+            with self._lock:
+                if not self._requests:
+                    break
+                kind, value = self._requests[0]  # popped only once handled: is_running sees a pending page
+            if kind == "module" and value != self._module:
+                self._switch_module(str(value))
+            elif kind == "reset":
+                self._reset(str(value))
+            elif kind == "page":
+                if self._module == api.MODULE_ACTION:
+                    self._play(int(value), now)
+                else:  # as the real action module: it answers only when enabled
+                    self.events.append(f"page {value} ignored: action_module is not enabled")
+            with self._lock:
+                self._requests.popleft()
         if now < self._running_until:
             frame = self._frame  # the page's physics already ran (see module docstring)
         else:
@@ -225,7 +231,6 @@ class OP3Emulator:
     def _play(self, page: int, now: float) -> None:
         if page in (api.PAGE_STOP, api.PAGE_BRAKE) or page not in PAGES:
             with self._lock:
-                self._page_request = None
                 self._running_until = 0.0
             known = page in (api.PAGE_STOP, api.PAGE_BRAKE)
             self.events.append(f"page {page}: stop" if known else f"page {page} unknown")
@@ -233,7 +238,6 @@ class OP3Emulator:
         duration = KeyframePlayer(PAGES[page], self._frame.joint_pos, speed=self.sim.config.stand_up_speed).duration
         with self._lock:  # running from now on, before the physics is computed (is_running must never blink)
             self._running_until = now + duration
-            self._page_request = None
         self._frame = self.sim.stand_up(page)
         with self._lock:
             self._goal = np.array(PAGES[page].keyframes[-1].pose)

@@ -170,7 +170,7 @@ def per_robot(rows: list[dict], gap_s: float | None = None) -> dict[Any, dict[st
     return out
 
 
-def _with_gaps(x: np.ndarray, y: np.ndarray, breaks: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+def with_gaps(x: np.ndarray, y: np.ndarray, breaks: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Insert NaN before every index in ``breaks`` so matplotlib draws no line across a downtime."""
     idx = np.flatnonzero(breaks)
     return np.insert(x.astype(float), idx, np.nan), np.insert(y.astype(float), idx, np.nan)
@@ -183,7 +183,7 @@ def distributed_rewards(run_dir: Path, out: Path, sim_run: Path | None = None, g
     fig, ax = plt.subplots(figsize=(8, 4.5))
     robots = per_robot(_training_rows(run_dir), gap_s)
     for i, (actor, r) in enumerate(robots.items()):
-        x, y = _with_gaps(r["env_steps"], r["return"], r["down"])
+        x, y = with_gaps(r["env_steps"], r["return"], r["down"])
         downs = int(r["down"].sum())
         ax.plot(x, y, color=f"C{i}", linewidth=1,
                 label=f"robot {actor}" + (f" ({downs} downtime{'s' if downs != 1 else ''})" if downs else ""))

@@ -56,6 +56,12 @@ class SafetyConfig:
         if not (isinstance(self.max_inclination, int | float) and 0 < self.max_inclination <= math.pi):
             raise ConfigError("max_inclination", self.max_inclination, "radians in (0, π]")
 
+    @classmethod
+    def for_task(cls, task: TaskConfig, **changes: float) -> SafetyConfig:
+        """The layer for a run whose task filters actions with ``task.action_filter`` (pass the run's task config:
+        a rate bound tighter than the task's filter would change what the policy's actions do on hardware)."""
+        return cls(action_filter=task.action_filter, **changes)
+
     @property
     def max_step(self) -> np.ndarray:
         """Largest per-tick change of each joint's target the task's filter can produce (radians)."""

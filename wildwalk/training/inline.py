@@ -102,6 +102,10 @@ def load_learner_state(learner, state: dict, path: Path) -> None:
                             f"(config.json or the code changed?): {exc}") from exc
 
 
+class RunnerClosed(WildwalkError):
+    """The runner is finishing and takes no more episodes (see :meth:`InlineRunner.insert_episode`)."""
+
+
 class LearnerWeights:
     """The actors' weights source: the learner's latest actor-side parameters, read under the learner's lock
     (a learner step donates its old buffers, so weights must never be read mid-step)."""
@@ -147,6 +151,8 @@ class InlineRunner:
         # come only through insert_episode, from the gateway or Ray actors), and a stop request from another thread.
         self.local_actors = t.actors if local_actors is None else int(local_actors)
         self._stop_requested = threading.Event()
+        self._intake = threading.Condition()  # insert_episode calls in flight, and whether new ones are refused
+        self._intake_busy, self._intake_closed = 0, False
         eval_every = t.eval_every_steps
         self._next_eval = (env_steps // eval_every + 1) * eval_every if eval_every else None
         self._eval_lock = threading.Lock()
@@ -222,8 +228,26 @@ class InlineRunner:
 
     # ------------------------------------------------------------------ actor side
     def insert_episode(self, episode: Episode) -> None:
-        """An episode collected outside this process (gateway, Ray actor): on disk, then replay and counters."""
-        self._collect(episode, evaluation=bool(episode.info.get("eval", False)))
+        """An episode collected outside this process (gateway, Ray actor): on disk, then replay and counters.
+
+        Raises :class:`RunnerClosed` — before anything is written — once :meth:`run` is finishing, so a caller
+        knows the episode was not taken (a robot keeps it and sends it to the resumed run)."""
+        with self._intake:
+            if self._intake_closed:
+                raise RunnerClosed("the learner has stopped taking episodes (run finishing)")
+            self._intake_busy += 1
+        try:
+            self._collect(episode, evaluation=bool(episode.info.get("eval", False)))
+        finally:
+            with self._intake:
+                self._intake_busy -= 1
+                self._intake.notify_all()
+
+    def _close_intake(self, timeout: float = 60.0) -> None:
+        """Refuse new insert_episode calls and wait for those in flight, before the last checkpoint and logs."""
+        with self._intake:
+            self._intake_closed = True
+            self._intake.wait_for(lambda: self._intake_busy == 0, timeout)
 
     def stop(self) -> None:
         """Ask a running :meth:`run` (in another thread) to stop as if interrupted: checkpoint, then return."""
@@ -338,6 +362,7 @@ class InlineRunner:
             self.limiter.close()
             for th in threads:
                 th.join()
+            self._close_intake()
             if count:
                 self._log_learner(sums, count, time.monotonic() - last_log, log_env, log_sgd)
             path = self.checkpoint()
