@@ -26,6 +26,7 @@ CONFIG = DMPOConfig(
     batch_size=128,
     n_step=5,
     discount=0.99,
+    epsilon_mean=0.01,  # 4x the OP3's 0.0025: the mean may move faster (seed 1 failed at 0.0025 in 25 episodes)
     epsilon_stddev=1e-4,  # the OP3's 1e-6 is for 20 joints and a million steps; here std must shrink in minutes
     v_min=-1000.0,  # Pendulum rewards are in [-16.3, 0]; discounted returns reach about -1000
     v_max=10.0,
@@ -33,11 +34,13 @@ CONFIG = DMPOConfig(
     critic_hidden=(128, 128),
 )
 SEED = 0
-TRAIN_EPISODES = 25  # 200 steps each: 5,000 environment steps
+TRAIN_EPISODES = 30  # 200 steps each: 6,000 environment steps, 5,800 SGD steps
 SGD_PER_ENV_STEP = 1.0
 WARMUP_EPISODES = 2
 EVAL_EPISODES = 10
-THRESHOLD = -400.0  # mean evaluation return; random ≈ -1200, a learned swing-up ≈ -150
+# Mean deterministic evaluation return. Observed on the 2-core dev machine with this file's settings: seeds 0-4
+# ended at -292, -216, -165, -252, -287; the same agents before learning -1242 ... -1458; random ≈ -1040.
+THRESHOLD = -400.0
 
 
 def evaluate(actor: Actor, episodes: int) -> float:

@@ -1,7 +1,8 @@
 """One tiny real training run shared by the evaluation tests: two blind actors, small networks, short episodes.
 
-Why blind, tiny and inline (actor threads, no Ray start-up): the tests check that evaluation, figures, video and report are produced from a real run and
-say what they claim, not that the robot learned; a blind agent has no image encoder, so the run takes seconds.
+Why blind, tiny and inline (actor threads, no Ray start-up): the tests check that evaluation, figures, video and
+report are produced from a real run and say what they claim, not that the robot learned; a blind agent has no image
+encoder, so the run takes seconds.
 """
 
 from __future__ import annotations
@@ -10,7 +11,7 @@ import pytest
 
 from wildwalk.cli import main
 
-TINY_RUN = ["--agent", "blind", "--steps", "160", "--actors", "2", "--runner", "inline", "--seed", "3", "--quiet",
+TINY_RUN = ["--agent", "blind", "--steps", "200", "--actors", "2", "--runner", "inline", "--seed", "3", "--quiet",
             "--min-replay-steps", "40", "--actors-wait", "true", "--policy-hidden", "16,16",
             "--critic-hidden", "16,16", "--num-atoms", "11", "--num-samples", "4", "--batch-size", "16",
             "--eval-every-steps", "40", "--task-max-episode-steps", "40", "--log-every-s", "1"]

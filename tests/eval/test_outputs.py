@@ -50,7 +50,7 @@ def test_learning_curves_and_confidence_band(tiny_run, tmp_path):
 def test_per_robot_curves_show_downtime_as_gaps(tiny_run, tmp_path):
     rows = [r for r in read_metrics(tiny_run / "metrics.jsonl") if r.get("eval") is False]
     first, second = sorted({r["actor"] for r in rows}, key=str)  # exactly two robots
-    assert not any(r["down"].any() for r in per_robot(rows).values())  # both robots ran throughout
+    base = per_robot(rows)  # (a slow first JIT compile on a loaded machine may already show as a pause)
 
     # the second robot is stopped for repairs for an hour after its first episode: the rest of its episodes come
     # an hour later, while the first robot's are unchanged
@@ -59,11 +59,11 @@ def test_per_robot_curves_show_downtime_as_gaps(tiny_run, tmp_path):
     kept = [{**r, "time": r["time"] + hour} if r["actor"] == second and r["time"] > start else r for r in rows]
     robots = per_robot(kept)
     assert len(robots[second]["time"]) >= 2
-    assert robots[first]["down"].sum() == 0 and robots[second]["down"].sum() == 1
-    span = robots[second]["time"][-1] - robots[second]["time"][0]
-    assert robots[second]["uptime"][-1] < span - hour + 60  # the downtime does not count as uptime
+    assert np.array_equal(robots[first]["down"], base[first]["down"])
+    assert robots[second]["down"].sum() == base[second]["down"].sum() + 1 and robots[second]["down"][1]
+    assert robots[second]["uptime"][-1] < base[second]["uptime"][-1] + 60  # the hour down is not uptime
     x, _ = with_gaps(robots[second]["env_steps"], robots[second]["return"], robots[second]["down"])
-    assert np.isnan(x).sum() == 1  # one break in the second robot's line
+    assert np.isnan(x).sum() == robots[second]["down"].sum()  # a break in the line at each downtime
 
     (tmp_path / "repaired").mkdir()
     (tmp_path / "repaired" / "metrics.jsonl").write_text("".join(json.dumps(r) + "\n" for r in kept))

@@ -187,6 +187,7 @@ class RayRunner:
         self._lock = threading.Lock()
         self._actors: dict[str, dict[str, Any]] = {}  # id -> {handle, ref, location, seed, restarts, ...}
         self._next_index = 0
+        self.finished_actors: dict[str, dict] = {}  # per-actor counts of actors that are gone
         self._events = open(self.run_dir / "actors.jsonl", "a", buffering=1)
         self._control = self.run_dir / "actors"
         self._control_stamp: float | None = None
@@ -236,6 +237,7 @@ class RayRunner:
             log.warning("actor %s did not stop cleanly: %s", actor_id, exc)
         ray.kill(entry["handle"])
         self._event("removed", actor_id, **(counts or {}))
+        self.finished_actors[actor_id] = {**(counts or {}), "restarts": entry["restarts"]}
         return counts
 
     def actor_ids(self) -> list[str]:
@@ -259,7 +261,7 @@ class RayRunner:
         for ref in finished:
             actor_id = refs[ref]
             try:
-                ray.get(ref)
+                counts = ray.get(ref)
                 crashed = None
             except Exception as exc:  # noqa: BLE001 — RayActorError (process died) or an error in the actor
                 crashed = f"{type(exc).__name__}: {str(exc).splitlines()[0] if str(exc) else ''}"
@@ -269,6 +271,7 @@ class RayRunner:
                     continue
                 if crashed is None:  # finished normally (training done): it is not coming back
                     self._actors.pop(actor_id)
+                    self.finished_actors[actor_id] = {**counts, "restarts": entry["restarts"]}
                     continue
                 entry["restarts"] += 1
                 seed = entry["seed"] + 100_003 * entry["restarts"]  # a new seed: not the same episodes again
@@ -308,7 +311,6 @@ class RayRunner:
         import ray
 
         interrupted = False
-        per_actor: dict[str, dict] = {}
         try:
             for _ in range(self.initial_actors - len(self.actor_ids())):
                 self.add_actor()
@@ -325,8 +327,7 @@ class RayRunner:
             interrupted = True
         finally:
             for actor_id in self.actor_ids():
-                restarts = self._actors[actor_id]["restarts"]
-                per_actor[actor_id] = {**(self.remove_actor(actor_id) or {}), "restarts": restarts}
+                self.remove_actor(actor_id)
             summary = ray.get(self.learner.stop.remote())
             status = self.status()
             self._events.close()
@@ -339,7 +340,7 @@ class RayRunner:
             raise WildwalkError(f"learner failed: {status['error']}")
         summary = dict(summary or {})
         summary["interrupted"] = interrupted or summary.get("interrupted", False)
-        summary["actors"] = per_actor
+        summary["actors"] = dict(self.finished_actors)  # per actor: episodes, steps, restarts
         return summary
 
 

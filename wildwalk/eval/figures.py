@@ -61,7 +61,8 @@ def _experiment_clock(rows: list[dict]) -> tuple[np.ndarray, np.ndarray]:
 def eval_curve(run_dir: Path, context: str) -> dict[str, np.ndarray]:
     """A run's evaluation return over training in ``context``: from the ``wildwalk eval`` summaries in
     ``RUN/eval/`` (one per evaluated checkpoint) or, for the run's own periodic evaluations, its metrics.jsonl
-    eval rows (training context only). Experiment time is read off the run's training episodes at each point's env-step count."""
+    eval rows (training context only). Experiment time is read off the run's training episodes at each point's
+    env-step count."""
     run_dir = Path(run_dir)
     rows = read_metrics(run_dir / "metrics.jsonl")
     points: dict[int, list[float]] = {}

@@ -44,7 +44,8 @@ def _table_html(table: dict[str, Any]) -> str:
     for row in table["rows"]:
         cells = [f"<td>{html.escape(row['label'])}</td>"]
         cells += [f'<td class="n">{html.escape(cell(row, key, d))}</td>' for key, _, d in COLUMNS]
-        cells += [f'<td class="n">{row.get("episodes", "–")}</td>', f"<td><code>{html.escape(row['source'])}</code></td>"]
+        cells += [f'<td class="n">{row.get("episodes", "–")}</td>',
+                  f"<td><code>{html.escape(row['source'])}</code></td>"]
         body.append("<tr>" + "".join(cells) + "</tr>")
     return f'<table id="table2"><tr>{head}</tr>{"".join(body)}</table>'
 
@@ -72,7 +73,8 @@ def build_report(run_dir: Path, out: Path | None = None, episodes: int = 2, seed
     ensure_evaluations(run_dir, episodes, seed)
     _, table_json, table = write_table(run_dir)
 
-    sections = [f"<h2>Configuration</h2><pre id=\"config\">{html.escape(json.dumps(config, indent=2, sort_keys=True))}</pre>"]
+    shown = html.escape(json.dumps(config, indent=2, sort_keys=True))
+    sections = [f'<h2>Configuration</h2><pre id="config">{shown}</pre>']
     curves = plot(run_dir)
     curves.append(distributed_rewards(run_dir, fig_dir / "fig5_rewards_per_robot.png"))
     curves.append(uptime_rewards(run_dir, fig_dir / "fig5_reward_vs_uptime.png"))

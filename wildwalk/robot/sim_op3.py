@@ -304,9 +304,10 @@ class SimOP3:
         layout, margin = self.world.layout, self.config.start_margin
         if self.config.start_pose is not None:  # a fixed evaluation start (SimConfig.start_pose)
             x, y, heading = (float(v) for v in self.config.start_pose)
-            if not layout.inside(np.array([x, y]), margin=0.15) or layout.distance_to_extra_wall(np.array([x, y])) < 0.15:
+            xy = np.array([x, y])
+            if not layout.inside(xy, margin=0.15) or layout.distance_to_extra_wall(xy) < 0.15:
                 raise ConfigError("start_pose", self.config.start_pose, "a position in the court clear of its walls")
-            return np.array([x, y]), heading
+            return xy, heading
         for _ in range(1000):
             xy = self._rng.uniform([-layout.half_x + margin, -layout.half_y + margin],
                                    [layout.half_x - margin, layout.half_y - margin])
