@@ -57,7 +57,7 @@ def test_weights_only_when_newer_and_heartbeat(gateway, connect, tmp_path):
     assert version == 3 and np.array_equal(params["w"], np.arange(4.0))
     assert client.fetch_weights(3) is None
     reply = client.heartbeat(location="lab", uptime_s=1.5, episodes_finished=2, policy_version=3)
-    assert reply.latest_version == 3
+    assert reply.latest_version == 3  # the newest version handed out
     assert json.loads(client.run_config()) == {"hello": 1}
     [status] = server.registry.snapshot()
     assert status.robot == "lab-op3" and status.up and status.location == "lab"
@@ -123,3 +123,11 @@ def test_bad_calls_are_refused_clearly_and_the_server_keeps_serving(gateway, con
     ids = sorted(e.info["episode_id"] for e in backend.store.load_all())
     assert ids == ["n", "ok"]
     assert server.servicer.refusals["UNAUTHENTICATED"] >= 3
+
+
+def test_bench_measures_vision_episodes_into_durable_replay(tmp_path):
+    from wildwalk.distributed.bench import gateway_throughput
+
+    result = gateway_throughput(episodes=4, steps=20, vision=True, robots=2, directory=tmp_path)
+    assert result["gateway_stored"] == 4  # every episode timed was acknowledged and on disk
+    assert result["gateway_episodes_per_s"] > 0 and result["gateway_mb_per_s"] > 0

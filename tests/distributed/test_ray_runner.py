@@ -33,6 +33,9 @@ def test_ray_actors_come_and_go_and_crashed_ones_restart(tmp_path):
         elif not plan["removed"] and steps >= 3500:
             r.remove_actor("ray-1")
             plan["removed"] = True
+        elif plan["removed"] and not plan.get("shrunk") and steps >= 4500:
+            (run_dir / "actors").write_text("1\n")  # an operator's way: the newest (ray-2) goes
+            plan["shrunk"] = True
 
     summary = runner.run(on_poll=on_poll)
     assert plan["killed"] and plan["added"] == "ray-2" and plan["removed"]
@@ -43,6 +46,7 @@ def test_ray_actors_come_and_go_and_crashed_ones_restart(tmp_path):
     events = [json.loads(line) for line in (run_dir / "actors.jsonl").read_text().splitlines()]
     kinds = [(e["event"], e["actor"]) for e in events]
     assert ("restarted", "ray-0") in kinds and ("added", "ray-2") in kinds and ("removed", "ray-1") in kinds
+    assert ("removed", "ray-2") in kinds and plan["shrunk"]
     assert summary["actors"]["ray-0"]["restarts"] == 1
 
     # per-actor metrics, and every episode counted is on disk once

@@ -42,13 +42,23 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     stop = threading.Event()
-    for s in (signal.SIGINT, signal.SIGTERM):
-        signal.signal(s, lambda *_: stop.set())
+    previous = {s: signal.signal(s, lambda *_: stop.set()) for s in (signal.SIGINT, signal.SIGTERM)}
+    try:
+        return _run(args, stop)
+    finally:
+        for s, handler in previous.items():
+            signal.signal(s, handler)
+
+
+def _run(args: argparse.Namespace, stop: threading.Event) -> int:
     logging.basicConfig(level=logging.INFO, format="%(asctime)s %(levelname)s %(name)s: %(message)s")
     from wildwalk.distributed.auth import read_token_file
     from wildwalk.distributed.client import GatewayClient
     from wildwalk.distributed.robot_link import run_robot
 
+    host, sep, port = args.server.rpartition(":")
+    if not sep or not host or not port.isdigit():
+        raise WildwalkError(f"--server must be HOST:PORT (e.g. 127.0.0.1:50051), got {args.server!r}")
     if not args.ca_cert.exists():
         raise WildwalkError(f"--ca-cert {args.ca_cert} does not exist (the learner's RUN/tls/ca.pem)")
     name = args.token_file.stem

@@ -41,7 +41,11 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                    help="with --add-robot: where to write the robot's token (default RUN/robots/NAME.token)")
     g.add_argument("--revoke-robot", default=None, metavar="NAME", help="only revoke robot NAME's token, then exit")
     g.add_argument("--max-episode-mb", type=float, default=256.0, help="largest encoded episode accepted (MB)")
-    train_command.add_arguments(parser)
+    train_command.add_arguments(parser)  # the run: --run-dir, --resume, --config, --quiet, every setting
+    parser.usage = ("wildwalk serve [--run-dir DIR] [--resume] [--listen HOST:PORT] [--tls-dir DIR] "
+                    "[--tokens FILE] [--config FILE] [--SETTING VALUE ...]\n"
+                    "       wildwalk serve --init-tls DIR [--tls-host NAME ...]\n"
+                    "       wildwalk serve --run-dir DIR --add-robot NAME | --revoke-robot NAME")
 
 
 def _split_address(text: str) -> tuple[str, int]:

@@ -30,7 +30,7 @@ import numpy as np
 from wildwalk.distributed import codec
 from wildwalk.distributed.gateway import gateway_pb2 as pb
 from wildwalk.distributed.gateway import gateway_pb2_grpc as pb_grpc
-from wildwalk.replay.store import EpisodeStore, _fsync_dir
+from wildwalk.replay.store import EpisodeStore
 from wildwalk.types import Episode
 
 log = logging.getLogger(__name__)
@@ -73,6 +73,25 @@ class Backoff:
     @property
     def ready(self) -> bool:
         return time.monotonic() >= self.next_try
+
+
+def _fsync_dir(directory: Path) -> None:
+    """Make a rename or unlink in ``directory`` survive a power cut."""
+    fd = os.open(directory, os.O_RDONLY)
+    try:
+        os.fsync(fd)
+    finally:
+        os.close(fd)
+
+
+def _atomic_write(path: Path, data: bytes) -> None:
+    tmp = path.with_name(f".tmp-{path.name}")
+    with open(tmp, "wb") as f:
+        f.write(data)
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+    _fsync_dir(path.parent)
 
 
 # ---------------------------------------------------------------------------------------------------- the link
@@ -266,8 +285,6 @@ class RemoteWeights:
             return False
         self._current = got
         if self.cache_path is not None:
-            from wildwalk.training.checkpoint import _atomic_write
-
             _atomic_write(self.cache_path, codec.encode_weights({"version": np.int64(got[0]), "params": got[1]}))
         return True
 

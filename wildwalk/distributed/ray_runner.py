@@ -272,11 +272,16 @@ class RayRunner:
                 if crashed is None:  # finished normally (training done): it is not coming back
                     self._actors.pop(actor_id)
                     self.finished_actors[actor_id] = {**counts, "restarts": entry["restarts"]}
-                    continue
-                entry["restarts"] += 1
-                seed = entry["seed"] + 100_003 * entry["restarts"]  # a new seed: not the same episodes again
-                ray.kill(entry["handle"])
-                entry.update(self._spawn(actor_id, entry["location"], seed))
+                    finished_normally = True
+                else:
+                    finished_normally = False
+                    entry["restarts"] += 1
+                    seed = entry["seed"] + 100_003 * entry["restarts"]  # a new seed: not the same episodes again
+                    ray.kill(entry["handle"])
+                    entry.update(self._spawn(actor_id, entry["location"], seed))
+            if finished_normally:
+                self._event("finished", actor_id, **counts)
+                continue
             self._event("restarted", actor_id, reason=crashed, restarts=entry["restarts"], seed=seed)
 
     def _apply_control_file(self) -> None:

@@ -143,7 +143,9 @@ def _run_config(client: GatewayClient, cache: Path, timeout_s: float, max_backof
                 log.warning("learner at %s unreachable (%s): using the cached run config %s", client.server, exc,
                             cache)
                 return RunConfig.load(cache)
-            if time.monotonic() > deadline or stop.is_set():
+            if stop.is_set():
+                raise WildwalkError(f"stopped before the learner at {client.server} could be reached ({exc})") from None
+            if time.monotonic() > deadline:
                 raise WildwalkError(f"cannot reach the learner at {client.server} within {timeout_s:.0f} s: "
                                     f"{exc}") from None
             delay = backoff.failed()

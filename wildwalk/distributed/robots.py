@@ -10,10 +10,13 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import logging
 import threading
 import time
 from pathlib import Path
 from typing import Any
+
+log = logging.getLogger(__name__)
 
 
 @dataclasses.dataclass
@@ -39,6 +42,8 @@ class RobotRegistry:
         self._file = open(log_path, "a", buffering=1) if log_path is not None else None
 
     def _log(self, event: str, status: RobotStatus, now: float) -> None:
+        if event != "heartbeat":
+            log.info("robot %s (%s) is %s", status.robot, status.location or "no location", event)
         if self._file is None:
             return
         row: dict[str, Any] = {"time": now, "event": event, **dataclasses.asdict(status)}

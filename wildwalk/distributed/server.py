@@ -15,8 +15,10 @@ robot's name; a refused call never stops the server from serving the others.
 from __future__ import annotations
 
 import io
+import json
 import logging
 import threading
+import time
 import zipfile
 from collections.abc import Iterable
 from concurrent import futures
@@ -69,8 +71,6 @@ def known_episode_ids(paths: Iterable[Path]) -> set[str]:
     """The episode ids already stored in ``paths`` (episode files). Reads only each file's small ``info`` member
     (an ``.npz`` is a zip: members load lazily), so this is fast even for a long run; a damaged file is skipped —
     the runner warns about it when it rebuilds replay."""
-    import json
-
     ids = set()
     for path in paths:
         try:
@@ -105,8 +105,8 @@ class GatewayServicer(pb_grpc.GatewayServicer):
     def _refuse(self, context: grpc.ServicerContext, robot: str | None, code: grpc.StatusCode, message: str):
         with self._lock:
             self.refusals[code.name] = self.refusals.get(code.name, 0) + 1
-        log.warning("gateway refused %s from %s (%s): %s", _method(context), robot or f"peer {context.peer()}",
-                    code.name, message)
+        log.warning("gateway refused a call from %s (%s): %s", robot or f"peer {context.peer()}", code.name,
+                    message)
         context.abort(code, message)
 
     def _authenticate(self, context: grpc.ServicerContext) -> str:
@@ -201,15 +201,18 @@ class GatewayServicer(pb_grpc.GatewayServicer):
         with self._lock:
             id_lock = self._id_locks.setdefault(episode_id, threading.Lock())
         with id_lock:  # a racing retry of the same id waits here, then finds it stored
-            if episode_id in self._stored:
-                return self._ack(episode_id, duplicate=True)
             try:
-                self.backend.insert_episode(episode)  # durable when it returns
-            except BackendClosed as exc:
-                raise _Refused(grpc.StatusCode.UNAVAILABLE, f"episode {episode_id} not taken: {exc}") from None
-            with self._lock:
-                self._stored.add(episode_id)
-                self._id_locks.pop(episode_id, None)
+                if episode_id in self._stored:
+                    return self._ack(episode_id, duplicate=True)
+                try:
+                    self.backend.insert_episode(episode)  # durable when it returns
+                except BackendClosed as exc:
+                    raise _Refused(grpc.StatusCode.UNAVAILABLE, f"episode {episode_id} not taken: {exc}") from None
+                with self._lock:
+                    self._stored.add(episode_id)
+            finally:
+                with self._lock:
+                    self._id_locks.pop(episode_id, None)
         self.registry.episode_received(robot)
         log.info("stored episode %s from %s (%d steps)", episode_id, robot, len(episode))
         return self._ack(episode_id, duplicate=False)
@@ -240,22 +243,16 @@ class GatewayServicer(pb_grpc.GatewayServicer):
                                 spool_episodes=request.spool_episodes, policy_version=request.policy_version,
                                 state=request.state)
         env_steps, sgd_steps = self.backend.counters()
-        version, _ = self.backend.get_weights()
-        import time
-
+        # The newest version handed out so far: asking the learner could wait for a gradient step (its lock),
+        # and a heartbeat must answer at once.
+        with self._lock:
+            version = self._weights_cache[0] if self._weights_cache is not None else -1
         return pb.HeartbeatReply(server_time=time.time(), latest_version=version, env_steps=env_steps,
                                  sgd_steps=sgd_steps)
 
     def GetRunConfig(self, request, context):
         self._authenticate(context)
         return pb.RunConfigReply(config_json=self.backend.config_json())
-
-
-def _method(context: grpc.ServicerContext) -> str:
-    try:
-        return context._rpc_event.call_details.method.decode().rsplit("/", 1)[-1]  # noqa: SLF001 — log label only
-    except Exception:  # noqa: BLE001
-        return "call"
 
 
 class GatewayServer:

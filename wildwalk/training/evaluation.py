@@ -67,6 +67,9 @@ def summarize(episodes: list[Episode]) -> dict[str, Any]:
         weights = lengths / lengths.sum() if lengths.sum() else np.full(len(episodes), 1 / len(episodes))
         speeds = np.array([e.info["step_info_mean"][SPEED_KEY] for e in episodes])
         out["forward_speed_mean"] = float(np.sum(weights * speeds))
-        out["falls"] = int(sum(bool(e.info.get("final_info", {}).get(FELL_KEY, e.info.get("terminated")))
+        # A fall: the true torso ended past the threshold, or the episode was terminated (the robot's own IMU
+        # estimate passed it). The true-pose flag alone misses the terminations where the estimate crosses 60° a
+        # step before the true tilt does (about 6% of falls in training).
+        out["falls"] = int(sum(bool(e.info.get("final_info", {}).get(FELL_KEY, False)) or bool(e.info.get("terminated"))
                                for e in episodes))
     return out

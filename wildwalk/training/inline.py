@@ -139,7 +139,7 @@ class InlineRunner:
         self.weights = LearnerWeights(self.agent.learner, self._learner_lock)
         self.checkpoints = CheckpointDir(self.paths.checkpoints)
 
-        env_steps, sgd_steps, self._episodes, self._time_offset = self._restore()
+        env_steps, sgd_steps, self._episodes, self._time_offset, self._experiment_offset = self._restore()
         self.limiter = RateLimiter(r.sgd_per_env_step, r.min_replay_steps, r.actors_wait, env_steps, sgd_steps)
         self.metrics = MetricsLogger(self.paths.root)
         self.progress: TrainingProgress | None = None
@@ -172,10 +172,10 @@ class InlineRunner:
         root.mkdir(parents=True, exist_ok=True)
         self.config.save(self.paths.config)
 
-    def _restore(self) -> tuple[int, int, int, float]:
-        """(env steps, sgd steps, episodes, elapsed seconds) for a fresh or a resumed run."""
+    def _restore(self) -> tuple[int, int, int, float, float]:
+        """(env steps, sgd steps, episodes, elapsed seconds, experiment seconds) for a fresh or a resumed run."""
         if not self.resume:
-            return 0, 0, 0, 0.0
+            return 0, 0, 0, 0.0, 0.0
         # Count every training episode on disk; load into replay only the newest ones that fit in memory.
         env_steps = episodes = 0
         fits, full, to_load = 0, False, []
@@ -204,7 +204,9 @@ class InlineRunner:
             self.replay.set_rng_state(json.loads(state["replay_rng"]))
         rows = read_metrics(self.paths.metrics)
         elapsed = max((row.get("time", 0.0) or 0.0 for row in rows), default=0.0)
-        return env_steps, sgd_steps, episodes, float(elapsed)
+        # Each process's envs start their experiment clock at 0: carry the earlier segments' experiment time on.
+        experiment = max((row.get("experiment_time") or 0.0 for row in rows), default=0.0)
+        return env_steps, sgd_steps, episodes, float(elapsed), float(experiment)
 
     # ------------------------------------------------------------------ helpers
     def elapsed(self) -> float:
@@ -258,6 +260,8 @@ class InlineRunner:
         episode.info["eval"] = evaluation
         self.store.write(episode)
         row = {**episode_row(episode), "time": self.elapsed(), "eval": evaluation}
+        if row.get("experiment_time") is not None:  # continued across resumes, like "time"
+            row["experiment_time"] += self._experiment_offset
         if evaluation:
             row.update(env_steps=self.limiter.env_steps, sgd_steps=self.limiter.sgd_steps)
             self.metrics.write(row, tb_prefix="eval", tb_step=self.limiter.env_steps)

@@ -220,14 +220,26 @@ def _as_jax_batch(batch: Batch) -> Batch:
     )
 
 
+_JITTED_STEPS: dict = {}
+
+
+def jitted_sgd_step(networks: DMPONetworks, config: DMPOConfig):
+    """``jax.jit(sgd_step)`` for these networks and config, shared by learners built alike (compiling it costs
+    seconds to a minute on a small CPU; tests and restarts build many learners). The state is donated so XLA
+    updates parameters and optimiser moments in place."""
+    key = (config, networks.spec.key(), networks.action_dim)
+    if key not in _JITTED_STEPS:
+        _JITTED_STEPS[key] = jax.jit(functools.partial(sgd_step, networks, config), donate_argnums=0)
+    return _JITTED_STEPS[key]
+
+
 class DMPOLearner:
     """Owns the train state. ``step`` runs the jitted ``sgd_step``; ``get_weights`` hands actors their part."""
 
     def __init__(self, networks: DMPONetworks, config: DMPOConfig, seed: int):
         self.networks, self.config = networks, config
         self._state = init_state(networks, config, jax.random.PRNGKey(seed))
-        # Donating the state lets XLA update parameters and optimiser moments in place.
-        self._step = jax.jit(functools.partial(sgd_step, networks, config), donate_argnums=0)
+        self._step = jitted_sgd_step(networks, config)
         self._weights_cache: tuple[int, Any] | None = None
 
     @property

@@ -45,6 +45,10 @@ class ObservationSpec:
             (image if is_image(sub.dtype, len(sub.shape)) else proprio).append(key)
         return cls(tuple(image), tuple(proprio), shapes, dtypes)
 
+    def key(self) -> tuple:
+        """A hashable summary: equal keys mean the same networks can be used."""
+        return tuple((k, self.shapes[k], self.dtypes[k].str, k in self.image_keys) for k in sorted(self.shapes))
+
     def zeros(self, batch: int) -> dict[str, np.ndarray]:
         """A dummy batch, for initialising parameters and for compiling ahead of the first real batch."""
         return {k: np.zeros((batch, *self.shapes[k]), self.dtypes[k]) for k in self.shapes}

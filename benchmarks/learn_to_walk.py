@@ -1,0 +1,391 @@
+"""How fast wildwalk learns to walk: environment steps until the simulated OP3 stays up, walks, walks briskly.
+
+A long run (hours on a CPU; not part of CI). It trains an agent in the simulated court through ``wildwalk train``
+with periodic evaluation episodes (the policy's mean action; ground truth from the simulator), and reports the
+environment steps — and the experiment hours they take at 20 Hz, and the run's own ``experiment_time``, which
+also counts stand-ups and pauses between episodes — until the agent
+
+* **upright**: stays up for whole episodes (every evaluation episode at that point reaches the step limit unfallen);
+* **walk 0.1**: walks forward at >= 0.1 m/s (true speed along the true heading, mean over the evaluation's steps)
+  with at most ``--max-falls-per-min`` falls per minute in those episodes (so falling forward does not count);
+* **walk 0.25**: the same at >= 0.25 m/s (issue 9's aim: within 300k steps blind, within 1M with vision).
+
+Usage::
+
+    python benchmarks/learn_to_walk.py blind --steps 300000 --run-dir /work/runs/ltw-blind
+    python benchmarks/learn_to_walk.py vision --steps 1000000 --run-dir /work/runs/ltw-vision -- --batch-size 64
+    python benchmarks/learn_to_walk.py blind --run-dir /work/runs/blind-a --report-only   # analyse a run as it is
+
+Everything after ``--`` goes to ``wildwalk train`` unchanged (any ``--SETTING VALUE``). Resumable: run the same
+command again and training continues with ``wildwalk train --resume`` (the run's config.json keeps its settings);
+the milestones are recomputed from the run's ``metrics.jsonl`` every time, so nothing is lost by an interruption.
+``--report-only`` trains nothing and analyses whatever the run directory holds (also a run started by hand).
+
+Output: ``RUN/learn_to_walk.json`` and ``RUN/learn_to_walk.png`` (or ``--out PREFIX`` → PREFIX.json, PREFIX.png),
+rewritten at every poll; with ``--final-eval-episodes N`` (default 10) a closing ``wildwalk eval --json`` over N
+nominal-court episodes is added under ``final_eval``.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import time
+from collections import defaultdict
+from pathlib import Path
+
+CONTROL_DT = 0.05  # 20 Hz
+THRESHOLDS = {"walk_0.1": 0.1, "walk_0.25": 0.25}
+
+
+# ----------------------------------------------------------------------------------------------------- analysis
+def read_rows(run_dir: Path) -> list[dict]:
+    path = run_dir / "metrics.jsonl"
+    rows = []
+    if not path.exists():
+        return rows
+    with path.open() as f:
+        for line in f:
+            line = line.strip()
+            if not line:
+                continue
+            try:
+                rows.append(json.loads(line))
+            except json.JSONDecodeError:  # a line being written right now
+                continue
+    return rows
+
+
+def cumulative_experiment_time(rows: list[dict]) -> list[float | None]:
+    """The run's experiment time (s) at each episode row, continued across resumes.
+
+    Each ``wildwalk train`` process starts its env's experiment clock at zero, so after a ``--resume`` the rows'
+    ``experiment_time`` starts again from 0; here every drop is treated as a restart and the earlier segment's
+    last value is carried over."""
+    out, offset, last = [], 0.0, None
+    for r in rows:
+        t = r.get("experiment_time")
+        if t is None or "episode_length" not in r:
+            out.append(None)
+            continue
+        t = float(t)
+        if last is not None and t + 1e-6 < last:
+            offset += last
+        last = t
+        out.append(offset + t)
+    return out
+
+
+def evaluations(rows: list[dict], max_episode_steps: int) -> list[dict]:
+    """Periodic evaluation rows grouped by the env-step count they were taken at, summarised."""
+    exp = cumulative_experiment_time(rows)
+    groups: dict[int, list[tuple[dict, float | None]]] = defaultdict(list)
+    for r, t in zip(rows, exp):
+        if r.get("eval") is True and "episode_length" in r:
+            groups[int(r["env_steps"])].append((r, t))
+    out = []
+    for steps in sorted(groups):
+        eps = [r for r, _ in groups[steps]]
+        lengths = [int(r["episode_length"]) for r in eps]
+        total = sum(lengths)
+        speed = (sum(r.get("forward_speed_mean", 0.0) * n for r, n in zip(eps, lengths)) / total) if total else 0.0
+        # A fall: the episode was terminated (the robot's own IMU estimate passed 60°) or ended with the true torso
+        # past 60°. The true-pose flag alone misses ~6% of terminations (the IMU estimate crosses 60° a step
+        # before the true tilt does), so both count.
+        falls = sum(bool(r.get("fell")) or bool(r.get("terminated")) for r in eps)
+        minutes = total * CONTROL_DT / 60.0
+        times = [t for _, t in groups[steps] if t is not None]
+        out.append({
+            "env_steps": steps,
+            "episodes": len(eps),
+            "episode_length_mean": total / len(eps),
+            "whole_episodes": all(n >= max_episode_steps for n in lengths) and falls == 0,
+            "forward_speed_mean": speed,
+            "falls": falls,
+            "falls_per_min": falls / minutes if minutes else float("inf"),
+            "per_step_reward": (sum(r.get("per_step_reward", 0.0) * n for r, n in zip(eps, lengths)) / total
+                                if total else 0.0),
+            "experiment_time_s": max(times) if times else None,
+            "sgd_steps": eps[-1].get("sgd_steps"),
+            "time_s": eps[-1].get("time"),
+        })
+    return out
+
+
+def milestones(evals: list[dict], max_falls_per_min: float) -> dict:
+    """The first evaluation that meets each criterion (None: not yet)."""
+    tests = {"upright": lambda e: e["whole_episodes"]}
+    for name, v in THRESHOLDS.items():
+        tests[name] = lambda e, v=v: e["forward_speed_mean"] >= v and e["falls_per_min"] <= max_falls_per_min
+    out = {}
+    for name, test in tests.items():
+        hit = next((e for e in evals if test(e)), None)
+        out[name] = None if hit is None else {
+            "env_steps": hit["env_steps"],
+            "experiment_hours_at_20hz": hit["env_steps"] * CONTROL_DT / 3600.0,
+            "run_experiment_hours": None if hit["experiment_time_s"] is None else hit["experiment_time_s"] / 3600.0,
+            "wall_clock_hours": None if hit["time_s"] is None else hit["time_s"] / 3600.0,
+            "forward_speed_mean": hit["forward_speed_mean"],
+            "falls_per_min": hit["falls_per_min"],
+            "episode_length_mean": hit["episode_length_mean"],
+        }
+    return out
+
+
+def training_curve(rows: list[dict], bucket: int) -> list[dict]:
+    """Training episodes (exploration noise on) per ``bucket`` env steps: length, true speed, fall rate, reward."""
+    groups: dict[int, list[dict]] = defaultdict(list)
+    for r in rows:
+        if r.get("eval") is False and "episode_length" in r:
+            groups[int(r["env_steps"]) // bucket].append(r)
+    out = []
+    for k in sorted(groups):
+        eps = groups[k]
+        n = sum(int(r["episode_length"]) for r in eps) or 1
+        out.append({
+            "env_steps": (k + 1) * bucket,
+            "episodes": len(eps),
+            "episode_length_mean": n / len(eps),
+            "forward_speed_mean": sum(r.get("forward_speed_mean", 0.0) * r["episode_length"] for r in eps) / n,
+            "falls_per_min": sum(bool(r.get("fell")) or bool(r.get("terminated")) for r in eps) / (n * CONTROL_DT / 60.0),
+            "per_step_reward": sum(r.get("per_step_reward", 0.0) * r["episode_length"] for r in eps) / n,
+        })
+    return out
+
+
+def throughput(rows: list[dict]) -> dict:
+    learner = [r for r in rows if r.get("learner")]
+    if not learner:
+        return {}
+    last = learner[-1]
+    span = learner[-30:]
+    return {
+        "env_steps": last.get("env_steps"),
+        "sgd_steps": last.get("sgd_steps"),
+        "training_time_s": last.get("time"),
+        "env_steps_per_s_recent": sum(r.get("env_steps_per_s", 0.0) for r in span) / len(span),
+        "sgd_steps_per_s_recent": sum(r.get("sgd_steps_per_s", 0.0) for r in span) / len(span),
+        "env_steps_per_s_overall": (last.get("env_steps", 0) / last["time"]) if last.get("time") else None,
+    }
+
+
+def analyse(run_dir: Path, max_falls_per_min: float, bucket: int) -> dict:
+    config = json.loads((run_dir / "config.json").read_text()) if (run_dir / "config.json").exists() else {}
+    max_steps = int(config.get("task", {}).get("max_episode_steps", 1000))
+    rows = read_rows(run_dir)
+    evals = evaluations(rows, max_steps)
+    exp = [t for t in cumulative_experiment_time(rows) if t is not None]
+    return {
+        "run_dir": str(run_dir),
+        "agent": config.get("train", {}).get("agent"),
+        "config": config,
+        "criteria": {
+            "upright": f"every evaluation episode reaches the {max_steps}-step limit without a fall",
+            **{k: f"true forward speed >= {v} m/s with <= {max_falls_per_min} falls/min" for k, v in THRESHOLDS.items()},
+        },
+        "milestones": milestones(evals, max_falls_per_min),
+        "run_experiment_hours": (max(exp) / 3600.0) if exp else 0.0,
+        "throughput": throughput(rows),
+        "evaluations": evals,
+        "training_curve": training_curve(rows, bucket),
+        "machine": machine(),
+        "date": time.strftime("%Y-%m-%d %H:%M %Z"),
+    }
+
+
+def machine() -> str:
+    cpu = "unknown CPU"
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                cpu = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return f"{cpu}, {os.cpu_count()} cores"
+
+
+# ----------------------------------------------------------------------------------------------------- figure
+def plot(result: dict, path: Path) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    evals, train = result["evaluations"], result["training_curve"]
+    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(8, 7), sharex=True)
+    if train:
+        x = [t["env_steps"] / 1e3 for t in train]
+        ax1.plot(x, [t["forward_speed_mean"] for t in train], color="0.6", lw=1, label="training episodes (noisy policy)")
+        ax2.plot(x, [t["episode_length_mean"] for t in train], color="0.6", lw=1, label="training episodes")
+    if evals:
+        x = [e["env_steps"] / 1e3 for e in evals]
+        ax1.plot(x, [e["forward_speed_mean"] for e in evals], "o-", color="C3", ms=4, label="evaluation (mean action)")
+        ax2.plot(x, [e["episode_length_mean"] for e in evals], "o-", color="C3", ms=4, label="evaluation")
+    for v in THRESHOLDS.values():
+        ax1.axhline(v, color="k", ls=":", lw=0.8)
+    for name, m in result["milestones"].items():
+        if m is not None:
+            for ax in (ax1, ax2):
+                ax.axvline(m["env_steps"] / 1e3, color="C2", ls="--", lw=0.8)
+            ax1.annotate(name, (m["env_steps"] / 1e3, ax1.get_ylim()[1]), fontsize=8, ha="left", va="top",
+                         rotation=90, color="C2")
+    ax1.set_ylabel("true forward speed (m/s)")
+    ax2.set_ylabel("episode length (steps)")
+    ax2.set_xlabel("environment steps (thousands; 72k = 1 h at 20 Hz)")
+    ax1.legend(loc="upper left", fontsize=8)
+    ax2.legend(loc="upper left", fontsize=8)
+    ax1.set_title(f"{result.get('agent')} agent: {Path(result['run_dir']).name} ({result['date']})", fontsize=10)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+def write(result: dict, prefix: Path) -> None:
+    prefix.parent.mkdir(parents=True, exist_ok=True)
+    tmp = prefix.with_suffix(".json.tmp")
+    tmp.write_text(json.dumps(result, indent=2, sort_keys=True, default=str) + "\n")
+    tmp.replace(prefix.with_suffix(".json"))
+    try:
+        plot(result, prefix.with_suffix(".png"))
+    except Exception as exc:  # noqa: BLE001 — a figure must never stop the run
+        print(f"(no figure: {exc})", file=sys.stderr)
+
+
+def summary_line(result: dict) -> str:
+    parts = []
+    for name, m in result["milestones"].items():
+        parts.append(f"{name}: " + ("not yet" if m is None else f"{m['env_steps']:,} steps "
+                                    f"({m['experiment_hours_at_20hz']:.2f} h at 20 Hz)"))
+    last = result["evaluations"][-1] if result["evaluations"] else None
+    tail = "" if last is None else (f" | last eval @ {last['env_steps']:,}: {last['forward_speed_mean']:.3f} m/s, "
+                                    f"len {last['episode_length_mean']:.0f}, {last['falls_per_min']:.1f} falls/min")
+    return "; ".join(parts) + tail
+
+
+# ----------------------------------------------------------------------------------------------------- driving
+def wildwalk_cmd() -> list[str]:
+    exe = Path(sys.executable).with_name("wildwalk")
+    if exe.exists():
+        return [str(exe)]
+    found = shutil.which("wildwalk")
+    return [found] if found else [sys.executable, "-m", "wildwalk.cli"]
+
+
+def final_eval(run_dir: Path, episodes: int, seed: int) -> dict | None:
+    cmd = wildwalk_cmd() + ["eval", "--run-dir", str(run_dir), "--episodes", str(episodes), "--context", "nominal",
+                            "--seed", str(seed), "--json"]
+    proc = subprocess.run(cmd, capture_output=True, text=True)
+    if proc.returncode != 0:
+        print(proc.stderr[-2000:], file=sys.stderr)
+        return None
+    text = proc.stdout.strip()
+    start = text.find("{")
+    summary = json.loads(text[start:]) if start >= 0 else None
+    if summary is not None and summary.get("steps"):
+        summary["falls_per_min"] = summary.get("falls", 0) / (summary["steps"] * CONTROL_DT / 60.0)
+    return summary
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    extra: list[str] = []
+    if "--" in argv:
+        i = argv.index("--")
+        argv, extra = argv[:i], argv[i + 1:]
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("agent", choices=("blind", "vision", "pose"))
+    p.add_argument("--steps", type=int, default=None,
+                   help="env steps in total (default: 300k blind and pose, 1M vision)")
+    p.add_argument("--run-dir", type=Path, required=True, help="the run (created, or continued if it exists)")
+    p.add_argument("--eval-every-steps", type=int, default=10_000, help="periodic evaluation (default: 10000)")
+    p.add_argument("--eval-episodes", type=int, default=2, help="episodes per periodic evaluation (default: 2)")
+    p.add_argument("--final-eval-episodes", type=int, default=10,
+                   help="closing `wildwalk eval` episodes, nominal court (0: none; default 10)")
+    p.add_argument("--max-falls-per-min", type=float, default=1.0, help="for the walking milestones (default: 1)")
+    p.add_argument("--stop-at", choices=("none", "upright", "walk_0.1", "walk_0.25"), default="none",
+                   help="stop training once this milestone is reached (default: train all --steps)")
+    p.add_argument("--poll-s", type=float, default=30.0, help="how often the report is refreshed (default: 30)")
+    p.add_argument("--bucket-steps", type=int, default=5000, help="training-curve resolution (default: 5000)")
+    p.add_argument("--out", type=Path, default=None, help="output prefix (default: RUN/learn_to_walk)")
+    p.add_argument("--report-only", action="store_true", help="analyse the run directory; train nothing")
+    args = p.parse_args(argv)
+    steps = args.steps or (1_000_000 if args.agent == "vision" else 300_000)
+    prefix = args.out or args.run_dir / "learn_to_walk"
+
+    def report() -> dict:
+        result = analyse(args.run_dir, args.max_falls_per_min, args.bucket_steps)
+        result["target_steps"] = steps
+        old = prefix.with_suffix(".json")
+        if old.exists():  # keep an earlier closing evaluation unless this one replaces it
+            try:
+                previous = json.loads(old.read_text())
+                if previous.get("final_eval") is not None:
+                    result["final_eval"] = previous["final_eval"]
+            except (OSError, json.JSONDecodeError):
+                pass
+        write(result, prefix)
+        return result
+
+    if args.report_only:
+        result = report()
+        print(summary_line(result))
+        return 0
+
+    resume = (args.run_dir / "config.json").exists()
+    if resume:
+        cfg = json.loads((args.run_dir / "config.json").read_text())
+        if cfg.get("train", {}).get("agent") not in (None, args.agent):
+            p.error(f"{args.run_dir} holds a {cfg['train']['agent']} run, not {args.agent}")
+    cmd = wildwalk_cmd() + ["train", "--agent", args.agent, "--steps", str(steps), "--run-dir", str(args.run_dir),
+                            "--quiet", "--eval-every-steps", str(args.eval_every_steps),
+                            "--eval-episodes", str(args.eval_episodes)]
+    if resume:
+        cmd.append("--resume")
+    cmd += extra
+    args.run_dir.mkdir(parents=True, exist_ok=True)
+    log = (args.run_dir / "learn_to_walk.log").open("a")
+    print(("resuming" if resume else "starting") + ": " + " ".join(cmd), flush=True)
+    proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT)
+    stopped_early = False
+
+    def forward(signum, frame):  # Ctrl-C / SIGTERM: let the run checkpoint, then report
+        proc.send_signal(signal.SIGTERM)
+
+    signal.signal(signal.SIGTERM, forward)
+    signal.signal(signal.SIGINT, forward)
+    try:
+        while proc.poll() is None:
+            time.sleep(args.poll_s)
+            result = report()
+            print(time.strftime("%H:%M:%S ") + summary_line(result), flush=True)
+            if args.stop_at != "none" and result["milestones"].get(args.stop_at) is not None and not stopped_early:
+                print(f"milestone {args.stop_at} reached: stopping the run (checkpoint first)", flush=True)
+                proc.send_signal(signal.SIGTERM)
+                stopped_early = True
+    finally:
+        if proc.poll() is None:
+            proc.wait()
+        log.close()
+    result = report()
+    if args.final_eval_episodes > 0 and (args.run_dir / "checkpoints").exists():
+        result["final_eval"] = final_eval(args.run_dir, args.final_eval_episodes, seed=12345)
+        write(result, prefix)
+    print(summary_line(result))
+    if result.get("final_eval"):
+        fe = result["final_eval"]
+        print(f"final eval ({fe.get('episodes')} episodes, nominal): {fe.get('forward_speed_mean', 0):.3f} m/s, "
+              f"{fe.get('falls', 0)} falls ({fe.get('falls_per_min', 0):.2f}/min), "
+              f"length {fe.get('episode_length_mean', 0):.0f}")
+    print(f"wrote {prefix.with_suffix('.json')} and {prefix.with_suffix('.png')}")
+    return 0 if proc.returncode in (0, 130) or stopped_early else proc.returncode
+
+
+if __name__ == "__main__":
+    sys.exit(main())
