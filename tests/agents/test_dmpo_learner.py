@@ -151,10 +151,9 @@ def test_metrics_cover_the_documented_names():
 
 
 @pytest.mark.parametrize("image_shape", [(16, 16, 6), (2, 16, 16, 3), (15, 17, 3)])
-def test_policy_acts_in_bounds_and_follows_weight_updates(image_shape):
+def test_policy_acts_in_bounds(image_shape):
     space = vision_space(image_shape)
-    agent = DMPOAgent(SMALL, space, ACTIONS, seed=0)
-    policy = agent.make_policy()
+    policy = DMPOAgent(SMALL, space, ACTIONS, seed=0).make_policy()
     assert policy.version == 0
     obs = {k: v[0] for k, v in make_batch(space, b=1).observation.items()}
     a = policy.act(obs, np.random.default_rng(0), deterministic=False)
@@ -164,17 +163,25 @@ def test_policy_acts_in_bounds_and_follows_weight_updates(image_shape):
     np.testing.assert_array_equal(mean, policy.act(obs, 1, deterministic=True))
     samples = np.stack([policy.act(obs, np.random.default_rng(i), False) for i in range(200)])
     assert samples.std(0).min() > 0.1  # init std 0.5: actors explore
+    with pytest.raises(KeyError):
+        policy.act({"proprio": obs["proprio"]}, 0, True)
 
+
+def test_policy_follows_weight_updates():
+    space = vision_space()
+    agent = DMPOAgent(SMALL, space, ACTIONS, seed=0)
+    policy = agent.make_policy()
+    obs = {k: v[0] for k, v in make_batch(space, b=1).observation.items()}
+    mean = policy.act(obs, 0, deterministic=True)
     for i in range(3):
         agent.learner.step(make_batch(space, seed=i))
     version, params = agent.learner.get_weights()
     assert version == 3 and isinstance(jax.tree.leaves(params)[0], np.ndarray)
     assert set(params) == {"encoder", "policy"}  # actors get no critic
+    assert agent.learner.get_weights()[0] == version  # no change, no new version
     policy.update(version, params)
     assert policy.version == 3
     assert not np.array_equal(mean, policy.act(obs, 0, deterministic=True))
-    with pytest.raises(KeyError):
-        policy.act({"proprio": obs["proprio"]}, 0, True)
 
 
 def test_rejects_unnormalised_actions_and_bad_config():

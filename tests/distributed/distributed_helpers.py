@@ -38,13 +38,12 @@ def tiny_config(steps: int = 100_000, **train):
 
 
 def finished_ids(spool_dir) -> list[str]:
-    """The episodes a robot reports having finished (its finished.jsonl)."""
-    import json
+    """The episodes a robot reports having finished (uploaded or still spooled)."""
     from pathlib import Path
 
-    path = Path(spool_dir) / "finished.jsonl"
-    return [json.loads(line)["episode_id"] for line in path.read_text().splitlines() if line.strip()] \
-        if path.exists() else []
+    from wildwalk.distributed.client import Spool
+
+    return sorted(Spool(spool_dir).finished_ids()) if Path(spool_dir).exists() else []
 
 
 def stored_ids(episodes_dir) -> list[str]:

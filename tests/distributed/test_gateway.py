@@ -131,3 +131,35 @@ def test_bench_measures_vision_episodes_into_durable_replay(tmp_path):
     result = gateway_throughput(episodes=4, steps=20, vision=True, robots=2, directory=tmp_path)
     assert result["gateway_stored"] == 4  # every episode timed was acknowledged and on disk
     assert result["gateway_episodes_per_s"] > 0 and result["gateway_mb_per_s"] > 0
+
+
+def test_uploader_drains_oldest_first_sets_refused_aside_and_backs_off(gateway, connect, tmp_path, tls_dir):
+    from wildwalk.distributed.client import Backoff, GatewayClient, Spool, Uploader
+
+    server, backend = gateway
+    spool = Spool(tmp_path / "spool", compress=False)
+    bad = make_episode(seed=1, episode_id="r-0")
+    bad.rewards[0] = np.inf  # not flagged invalid: the learner refuses it for good
+    for episode in (bad, make_episode(seed=2, episode_id="r-1"), make_episode(seed=3, episode_id="r-2")):
+        spool.put(episode)
+    uploader = Uploader(connect(), spool)
+    while uploader.step():
+        pass
+    assert uploader.uploaded == ["r-1", "r-2"] and [i for i, _ in uploader.rejected] == ["r-0"]
+    assert not spool.pending() and len(list(spool.rejected_dir.glob("ep-*.npz"))) == 1  # kept, not deleted
+    assert "non-finite" in next(spool.rejected_dir.glob("*.reason.txt")).read_text()
+    assert spool.finished_ids() == {"r-0", "r-1", "r-2"} and spool.finished_ids(include_rejected=False) == {"r-1", "r-2"}
+
+    # the learner away: the attempt fails fast, the spool keeps the episode, and the next try is backed off
+    import socket
+
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        dead = f"127.0.0.1:{s.getsockname()[1]}"
+    away = GatewayClient(dead, "t", (tls_dir / auth.CA_CERT).read_bytes(), timeout_s=2)
+    spool.put(make_episode(seed=4, episode_id="r-3"))
+    backoff = Backoff(base_s=0.5, cap_s=1.0, seed=0)
+    uploader = Uploader(away, spool, backoff)
+    assert not uploader.step() and uploader.last_error is not None and not uploader.last_error.permanent
+    assert backoff.failures == 1 and len(spool.pending()) == 1
+    away.close()

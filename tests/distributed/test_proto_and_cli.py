@@ -76,3 +76,19 @@ def test_actor_refuses_ros_without_a_driver_and_missing_ca(tmp_path, capsys):
     code = main(["actor", "--server", "127.0.0.1:1", "--token-file", str(token), "--ca-cert",
                  str(tmp_path / "nope.pem")])
     assert code == 2 and "--ca-cert" in capsys.readouterr().err
+
+
+def test_train_picks_ray_only_when_asked():
+    import argparse
+
+    from wildwalk.config import RunConfig
+    from wildwalk.distributed.ray_runner import add_arguments, wants_ray
+
+    parser = argparse.ArgumentParser()
+    add_arguments(parser)
+    one, two = RunConfig(), RunConfig().replace("train", actors=2)
+    assert not wants_ray(parser.parse_args([]), one)  # the default stays one process, no outside services
+    assert wants_ray(parser.parse_args([]), two)
+    assert wants_ray(parser.parse_args(["--locations", "lab,home"]), one)
+    assert wants_ray(parser.parse_args(["--ray-address", "127.0.0.1:6379"]), one)
+    assert not wants_ray(parser.parse_args(["--runner", "inline"]), two)

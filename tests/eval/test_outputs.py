@@ -61,7 +61,12 @@ def test_per_robot_curves_show_downtime_as_gaps(tiny_run, tmp_path):
     assert len(robots[second]["time"]) >= 2
     assert np.array_equal(robots[first]["down"], base[first]["down"])
     assert robots[second]["down"].sum() == base[second]["down"].sum() + 1 and robots[second]["down"][1]
-    assert robots[second]["uptime"][-1] < base[second]["uptime"][-1] + 60  # the hour down is not uptime
+    # uptime comes from the robot's own experiment clock, which did not run while it was down ...
+    assert np.array_equal(robots[second]["uptime"], base[second]["uptime"])
+    assert np.all(np.diff(robots[second]["uptime"]) >= 0) and robots[second]["uptime"][-1] > 0
+    # ... and without one, from wall-clock time with the downtime left out
+    no_clock = per_robot([{k: v for k, v in r.items() if k != "experiment_time"} for r in kept])
+    assert no_clock[second]["uptime"][-1] < no_clock[second]["time"][-1] - no_clock[second]["time"][0] - hour + 60
     x, _ = with_gaps(robots[second]["env_steps"], robots[second]["return"], robots[second]["down"])
     assert np.isnan(x).sum() == robots[second]["down"].sum()  # a break in the line at each downtime
 

@@ -47,4 +47,4 @@ def test_experiment_time_is_continued_across_resume(tmp_path):
     times = [r["experiment_time"] for r in read_metrics(run / "metrics.jsonl") if "episode_length" in r]
     assert len(times) == 10
     assert all(b > a for a, b in zip(times, times[1:])), times  # no drop back to 0 at the resume
-    assert times[-1] == np.float64(times[-1]) and abs(times[-1] - 200 * 0.05) < 1e-6
+    assert abs(times[-1] - 200 * 0.05) < 1e-6  # 200 steps of 50 ms in all

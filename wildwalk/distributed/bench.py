@@ -92,6 +92,15 @@ def gateway_throughput(episodes: int = 40, steps: int = 200, vision: bool = True
             "gateway_mb_per_episode": sent / episodes / 1e6, "gateway_env_steps_per_s": episodes * steps / elapsed}
 
 
+def run_all(quick: bool = False) -> dict[str, Any]:
+    """``wildwalk bench``'s gateway section: OP3-court-shaped vision and blind episodes from two robots."""
+    n_vision, n_blind = (6, 20) if quick else (30, 100)
+    vision = gateway_throughput(episodes=n_vision, steps=200, vision=True, robots=2)
+    blind = gateway_throughput(episodes=n_blind, steps=200, vision=False, robots=2)
+    return {f"{key}_{kind}": value for kind, result in (("vision", vision), ("blind", blind))
+            for key, value in result.items() if key != "gateway_vision"}
+
+
 if __name__ == "__main__":
     import json
 

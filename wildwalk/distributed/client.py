@@ -152,13 +152,20 @@ class GatewayClient:
 
 # ---------------------------------------------------------------------------------------------------- the spool
 class Spool:
-    """Episodes waiting for the learner, one durable file each, oldest first."""
+    """Episodes waiting for the learner, one durable file each, oldest first.
+
+    What the robot has finished is, at every instant and across any crash, ``pending/`` plus ``uploaded.jsonl``
+    (plus ``rejected/``): an episode enters ``pending/`` by an atomic rename when it ends, and after the learner's
+    acknowledgement its id is appended (fsynced) to ``uploaded.jsonl`` *before* its file is deleted, so no moment
+    exists at which a finished episode is in neither. :meth:`finished_ids` is that report.
+    """
 
     def __init__(self, directory: str | os.PathLike, compress: bool = True):
         self.directory = Path(directory)
         self.store = EpisodeStore(self.directory / "pending", compress=compress)
         self.rejected_dir = self.directory / "rejected"
         self.rejected_dir.mkdir(parents=True, exist_ok=True)
+        self.uploaded_log = self.directory / "uploaded.jsonl"
 
     def put(self, episode: Episode) -> Path:
         return self.store.write(episode)
@@ -174,9 +181,37 @@ class Spool:
         with np.load(path, allow_pickle=False) as z:
             return str(json.loads(z["info"].tobytes().decode())["episode_id"])
 
-    def done(self, path: Path) -> None:
+    def done(self, path: Path, episode_id: str) -> None:
+        """The learner acknowledged ``episode_id``: record it, then delete its file."""
+        with open(self.uploaded_log, "a") as f:
+            f.write(json.dumps({"episode_id": episode_id, "time": time.time()}) + "\n")
+            f.flush()
+            os.fsync(f.fileno())
         path.unlink(missing_ok=True)
         _fsync_dir(path.parent)
+
+    def uploaded_ids(self) -> list[str]:
+        if not self.uploaded_log.exists():
+            return []
+        ids = []
+        for line in self.uploaded_log.read_text().splitlines():
+            try:
+                ids.append(json.loads(line)["episode_id"])
+            except (json.JSONDecodeError, KeyError):
+                continue  # a line cut short by a crash: its file is still pending, so it is counted there
+        return ids
+
+    def finished_ids(self, include_rejected: bool = True) -> set[str]:
+        """Every episode this robot finished: acknowledged by the learner, waiting, or (if asked) refused."""
+        ids = set(self.uploaded_ids())
+        folders = [self.store.paths()] + ([sorted(self.rejected_dir.glob("ep-*.npz"))] if include_rejected else [])
+        for paths in folders:
+            for path in paths:
+                try:
+                    ids.add(self.episode_id(path))
+                except Exception:  # noqa: BLE001 — unreadable: kept aside by the uploader, has no id to report
+                    continue
+        return ids
 
     def reject(self, path: Path, reason: str) -> Path:
         target = self.rejected_dir / path.name
@@ -232,7 +267,7 @@ class Uploader:
         self.last_error = None
         self.duplicates += int(reply.duplicate)
         self.uploaded.append(episode_id)
-        self.spool.done(path)
+        self.spool.done(path, episode_id)
         return True
 
     def run(self, stop: threading.Event, drain_on_stop_s: float = 0.0) -> None:

@@ -6,13 +6,12 @@ start (here from :class:`~wildwalk.distributed.client.RemoteWeights`, which fall
 the learner is away), and each whole episode to a sink — here the robot's own spool, from which a background
 :class:`~wildwalk.distributed.client.Uploader` sends it on. So the robot's 20 Hz loop never touches the network.
 
-``RUN_SPOOL/finished.jsonl`` lists, one line each and flushed at once, the id of every episode the robot has
-finished and spooled: what the robot *reports having finished*, which the learner's ``episodes/`` must equal.
+What the robot *reports having finished* — which the learner's ``episodes/`` must come to equal — is
+:meth:`~wildwalk.distributed.client.Spool.finished_ids`: exact across any crash of robot or learner.
 """
 
 from __future__ import annotations
 
-import json
 import logging
 import os
 import threading
@@ -44,12 +43,14 @@ def make_robot_env(config: RunConfig, robot: str, seed: int, location: str | Non
             raise WildwalkError(f"--robot ros drives the OP3; this run trains on {config.train.env!r}")
         try:
             from wildwalk.robot.ros_op3 import RosOP3
-        except ImportError as exc:
-            raise WildwalkError(f"--robot ros needs the ROS OP3 driver (wildwalk.robot.ros_op3 and a ROS 1 "
-                                f"Python environment with rospy): {exc}") from exc
+
+            ros_robot = RosOP3()  # connects to ROS 1 (rospy) and waits for the first sensor messages
+        except (ImportError, WildwalkError) as exc:
+            raise WildwalkError(f"--robot ros needs the ROS OP3 driver (wildwalk.robot.ros_op3) in a ROS 1 Python "
+                                f"environment with rospy and a running op3_manager: {exc}") from exc
         from wildwalk.task.env import OP3CourtEnv
 
-        return OP3CourtEnv(agent=config.train.agent, config=config.task, robot=RosOP3(),
+        return OP3CourtEnv(agent=config.train.agent, config=config.task, robot=ros_robot,
                            location=location or "lab")
     raise WildwalkError(f"--robot must be 'sim' or 'ros', got {robot!r}")
 
@@ -78,16 +79,12 @@ class RobotLink:
         self.finished = 0
         self.state = "starting"
         self.weights: RemoteWeights | None = None
-        self._finished_log = open(Path(spool_dir) / "finished.jsonl", "a", buffering=1)
         self._stop = threading.Event()
         self._threads: list[threading.Thread] = []
 
     def sink(self, episode: Episode) -> None:
         """The actor's sink: durable on the robot's disk, then queued for upload. Never touches the network."""
         self.spool.put(episode)
-        self._finished_log.write(json.dumps({"episode_id": episode.info["episode_id"], "steps": len(episode),
-                                             "time": time.time()}) + "\n")
-        os.fsync(self._finished_log.fileno())
         self.finished += 1
         self.uploader.wake()
 
@@ -123,7 +120,6 @@ class RobotLink:
         self.uploader.wake()
         for t in self._threads:
             t.join(timeout=10)
-        self._finished_log.close()
 
 
 def _run_config(client: GatewayClient, cache: Path, timeout_s: float, max_backoff_s: float,
@@ -173,7 +169,13 @@ def run_robot(client: GatewayClient, spool_dir: str | os.PathLike, robot: str = 
         weights.wait_for_first(first_weights_timeout_s)
         version, params = weights.get_weights()
         policy = build_policy(config, env, version, params)
-        actor = Actor(env, policy, weights, actor_id=name, seed=seed, location=link.location or None)
+        if robot == "ros":  # the same Actor, with hardware's e-stop, stale-sensor and uptime handling around it
+            from wildwalk.realtime.actor import RealtimeActor
+
+            actor = RealtimeActor(env, env.unwrapped.robot, policy, weights, actor_id=name, seed=seed,
+                                  location=link.location or None)
+        else:
+            actor = Actor(env, policy, weights, actor_id=name, seed=seed, location=link.location or None)
         link.state = "acting"
         actor.run(link.sink, stop, max_episodes=max_episodes)
     finally:

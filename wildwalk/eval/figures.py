@@ -154,20 +154,34 @@ def downtime_gap(times: np.ndarray, gap_s: float | None = None) -> float:
     return max(30.0, 10.0 * float(np.median(d))) if len(d) else 30.0
 
 
+def robot_uptime(rows: list[dict], down: np.ndarray) -> np.ndarray:
+    """Seconds a robot had been on at the end of each of its episodes (rows in time order).
+
+    From its own experiment clock when the rows carry ``experiment_time`` — the time the robot was on, stand-ups
+    included (:mod:`wildwalk.task.clock`); a clock that went back means the robot's process restarted, and the new
+    reading adds on. Otherwise from the wall-clock ``time`` between its episodes, where a downtime gap (``down``)
+    counts one typical interval instead of its length."""
+    if rows and all(r.get("experiment_time") is not None for r in rows):
+        clock = np.array([r["experiment_time"] for r in rows], float)
+        step = np.diff(clock, prepend=0.0)
+        return np.cumsum(np.where(step >= 0, step, clock))
+    t = np.array([r["time"] for r in rows], float)
+    d = np.diff(t, prepend=t[0]) if len(t) else t
+    typical = float(np.median(d[1:][~down[1:]])) if len(d) > 1 and (~down[1:]).any() else 0.0
+    return np.cumsum(np.where(down, typical, d))
+
+
 def per_robot(rows: list[dict], gap_s: float | None = None) -> dict[Any, dict[str, np.ndarray]]:
-    """Per actor: env steps, time, return, its own uptime (s: the time between its episodes, except across a
-    downtime gap, which counts one typical interval), and ``down`` (True where a gap precedes the episode)."""
+    """Per actor: env steps, time, return, ``down`` (True where a downtime gap in ``time`` precedes the episode)
+    and its own :func:`robot_uptime` (s)."""
     out = {}
     for actor in sorted({r.get("actor") for r in rows}, key=str):
         mine = [r for r in rows if r.get("actor") == actor]
         t = np.array([r["time"] for r in mine], float)
-        gap = downtime_gap(t, gap_s)
-        d = np.diff(t, prepend=t[0])
-        down = d > gap
-        typical = float(np.median(d[1:][~down[1:]])) if len(d) > 1 and (~down[1:]).any() else 0.0
+        down = np.diff(t, prepend=t[0]) > downtime_gap(t, gap_s)
         out[actor] = {"env_steps": np.array([r["env_steps"] for r in mine], float), "time": t,
                       "return": np.array([r["episode_return"] for r in mine], float),
-                      "uptime": np.cumsum(np.where(down, typical, d)), "down": down}
+                      "uptime": robot_uptime(mine, down), "down": down}
     return out
 
 

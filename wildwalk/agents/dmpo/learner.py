@@ -193,10 +193,10 @@ def sgd_step(networks: DMPONetworks, config: DMPOConfig, state: TrainState, batc
     new_state = pick(finite, updated, skipped)
 
     metrics.update(
-        grad_norm_policy=optax.global_norm(g_params["policy"]),
-        grad_norm_critic=optax.global_norm(g_critic),
-        grad_norm_encoder=optax.global_norm(g_params["encoder"]),
-        grad_norm_dual=optax.global_norm(g_duals),
+        grad_norm_policy=optax.tree.norm(g_params["policy"]),
+        grad_norm_critic=optax.tree.norm(g_critic),
+        grad_norm_encoder=optax.tree.norm(g_params["encoder"]),
+        grad_norm_dual=optax.tree.norm(g_duals),
         skipped_updates=new_state.skipped,
         update_applied=finite.astype(jnp.int32),
     )

@@ -201,6 +201,11 @@ class CategoricalCritic(nn.Module):
 
     @nn.compact
     def __call__(self, features, action):
+        # Score what would be executed: actors clip to [-1, 1], so replay holds only in-range actions, while the
+        # E-step's samples from the (unsquashed) policy are often outside. Unclipped, the critic extrapolates
+        # there — linearly, often upwards — and MPO chases that fiction (seen on the OP3: policy means past ±5).
+        # Acme's DMPO does the same (CriticMultiplexer with ClipToSpec on the action).
+        action = jnp.clip(action, -1.0, 1.0)
         first = nn.Dense(self.hidden[0], name="first_features")(features) + nn.Dense(
             self.hidden[0], use_bias=False, name="first_action")(action)
         x = LayerNormMLP(self.hidden)(first=first)
