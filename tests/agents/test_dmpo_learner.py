@@ -57,8 +57,8 @@ def test_encoder_gets_gradient_from_critic_loss_only():
         return lambda params: dmpo_losses(agent.networks, SMALL, params, state.duals, state.target_params, batch,
                                           key)[0][name]
 
-    g_policy = jax.grad(part("policy"))(state.params)
-    g_critic = jax.grad(part("critic"))(state.params)
+    g_policy = jax.jit(jax.grad(part("policy")))(state.params)  # jit: compiling beats op-by-op autodiff here
+    g_critic = jax.jit(jax.grad(part("critic")))(state.params)
     norm = lambda tree: float(sum(jnp.sum(jnp.square(x)) for x in jax.tree.leaves(tree)))  # noqa: E731
     assert norm(g_policy["encoder"]) == 0.0  # the policy sees stop_gradient(embedding)
     assert norm(g_critic["encoder"]) > 0.0  # the critic trains the encoder

@@ -42,9 +42,13 @@ def make_robot_env(config: RunConfig, robot: str, seed: int, location: str | Non
         if config.train.env != "op3-court":
             raise WildwalkError(f"--robot ros drives the OP3; this run trains on {config.train.env!r}")
         try:
-            from wildwalk.robot.ros_op3 import RosOP3
+            from wildwalk.robot.ros_op3 import RosOP3, RosOP3Config
+            from wildwalk.robot.safety import SafetyConfig
 
-            ros_robot = RosOP3()  # connects to ROS 1 (rospy) and waits for the first sensor messages
+            # The camera only where the agent looks; the safety layer's rate bound from this run's action filter.
+            ros_robot = RosOP3(RosOP3Config(camera=config.train.agent == "vision"),
+                               SafetyConfig.for_task(config.task))  # connects and waits for first sensor messages
+            ros_robot.estop.listen_keyboard()  # e / q / space + Enter stops the policy at once (no-op without a tty)
         except (ImportError, WildwalkError) as exc:
             raise WildwalkError(f"--robot ros needs the ROS OP3 driver (wildwalk.robot.ros_op3) in a ROS 1 Python "
                                 f"environment with rospy and a running op3_manager: {exc}") from exc
