@@ -1,4 +1,4 @@
-"""``summarize``: the eval JSON's fall count and speed, on synthetic episodes (no simulator)."""
+"""The evaluation summary's statistics are over episodes, as in the paper's Table 2."""
 
 import numpy as np
 import pytest
@@ -7,23 +7,27 @@ from wildwalk.training.evaluation import summarize
 from wildwalk.types import Episode
 
 
-def _episode(length, terminated, fell, speed):
+def _episode(rewards: list[float]) -> Episode:
+    t = len(rewards)
     return Episode(
-        observations={"proprio": np.zeros((length + 1, 3), np.float32)},
-        actions=np.zeros((length, 2), np.float32),
-        rewards=np.full(length, 0.1, np.float32),
-        discounts=np.array([1.0] * (length - 1) + [0.0 if terminated else 1.0], np.float32),
-        info={"terminated": terminated, "final_info": {"eval.fell": float(fell)},
-              "step_info_mean": {"eval.forward_speed": speed}},
+        observations={"proprio": np.zeros((t + 1, 3), np.float32)},
+        actions=np.zeros((t, 2), np.float32),
+        rewards=np.asarray(rewards, np.float32),
+        discounts=np.ones(t, np.float32),
     )
 
 
-def test_a_terminated_episode_counts_as_a_fall_even_if_the_true_tilt_had_not_passed_the_threshold():
-    # The episode ends when the robot's IMU estimate passes 60°; at that step the true tilt may still be just
-    # under 60° (eval.fell false). It is a fall all the same: the stand-up controller runs next.
-    episodes = [_episode(40, terminated=True, fell=False, speed=0.2),
-                _episode(30, terminated=True, fell=True, speed=0.1),
-                _episode(100, terminated=False, fell=False, speed=0.05)]
-    report = summarize(episodes)
-    assert report["falls"] == 2
-    assert report["forward_speed_mean"] == pytest.approx((40 * 0.2 + 30 * 0.1 + 100 * 0.05) / 170)
+def test_per_step_reward_is_mean_and_std_over_episodes():
+    # Episode means 0.5 and 0.2: over episodes mean 0.35, std 0.15 — whatever the episodes' lengths are.
+    # (Pooling all steps would give mean (0.5*4 + 0.2)/5 = 0.44 and a larger spread.)
+    summary = summarize([_episode([0.5, 0.5, 0.5, 0.5]), _episode([0.2])])
+    assert summary["per_step_reward_mean"] == pytest.approx(0.35)
+    assert summary["per_step_reward_std"] == pytest.approx(0.15)
+    assert summary["episode_length_mean"] == pytest.approx(2.5)
+    assert summary["episode_length_std"] == pytest.approx(1.5)
+    assert summary["episode_return_mean"] == pytest.approx((2.0 + 0.2) / 2)
+
+
+def test_summary_of_no_episodes_is_an_error():
+    with pytest.raises(ValueError, match="no episodes"):
+        summarize([])

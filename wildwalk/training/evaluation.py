@@ -46,18 +46,19 @@ def episode_row(episode: Episode) -> dict[str, Any]:
 
 
 def summarize(episodes: list[Episode]) -> dict[str, Any]:
-    """design.md's eval JSON: per-step reward and episode length/return statistics, and for the OP3 court
+    """design.md's eval JSON: per-step reward and episode length/return statistics (mean and std over episodes), and for the OP3 court
     ``forward_speed_mean`` (m/s, true pose, averaged over all steps) and ``falls`` (episodes that ended fallen)."""
     if not episodes:
         raise ValueError("no episodes to summarise")
-    rewards = np.concatenate([e.rewards for e in episodes]).astype(np.float64)
     lengths = np.array([len(e) for e in episodes], np.float64)
     returns = np.array([float(np.sum(e.rewards)) for e in episodes])
+    # The paper's Table 2 reports "mean ± std over episodes": each episode's own per-step reward is one sample.
+    per_step = np.array([float(np.mean(e.rewards)) if len(e) else 0.0 for e in episodes])
     out: dict[str, Any] = {
         "episodes": len(episodes),
         "steps": int(lengths.sum()),
-        "per_step_reward_mean": float(rewards.mean()) if rewards.size else 0.0,
-        "per_step_reward_std": float(rewards.std()) if rewards.size else 0.0,
+        "per_step_reward_mean": float(per_step.mean()),
+        "per_step_reward_std": float(per_step.std()),
         "episode_length_mean": float(lengths.mean()),
         "episode_length_std": float(lengths.std()),
         "episode_return_mean": float(returns.mean()),
