@@ -152,7 +152,8 @@ def training_curve(rows: list[dict], bucket: int) -> list[dict]:
             "episodes": len(eps),
             "episode_length_mean": n / len(eps),
             "forward_speed_mean": sum(r.get("forward_speed_mean", 0.0) * r["episode_length"] for r in eps) / n,
-            "falls_per_min": sum(bool(r.get("fell")) or bool(r.get("terminated")) for r in eps) / (n * CONTROL_DT / 60.0),
+            "falls_per_min": (sum(bool(r.get("fell")) or bool(r.get("terminated")) for r in eps)
+                              / (n * CONTROL_DT / 60.0)),
             "per_step_reward": sum(r.get("per_step_reward", 0.0) * r["episode_length"] for r in eps) / n,
         })
     return out
@@ -186,7 +187,8 @@ def analyse(run_dir: Path, max_falls_per_min: float, bucket: int) -> dict:
         "config": config,
         "criteria": {
             "upright": f"every evaluation episode reaches the {max_steps}-step limit without a fall",
-            **{k: f"true forward speed >= {v} m/s with <= {max_falls_per_min} falls/min" for k, v in THRESHOLDS.items()},
+            **{k: f"true forward speed >= {v} m/s with <= {max_falls_per_min} falls/min"
+               for k, v in THRESHOLDS.items()},
         },
         "milestones": milestones(evals, max_falls_per_min),
         "run_experiment_hours": (max(exp) / 3600.0) if exp else 0.0,
@@ -221,12 +223,19 @@ def plot(result: dict, path: Path) -> None:
     fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(8, 7), sharex=True)
     if train:
         x = [t["env_steps"] / 1e3 for t in train]
-        ax1.plot(x, [t["forward_speed_mean"] for t in train], color="0.6", lw=1, label="training episodes (noisy policy)")
+        ax1.plot(x, [t["forward_speed_mean"] for t in train], color="0.6", lw=1,
+                 label="training episodes (noisy policy)")
         ax2.plot(x, [t["episode_length_mean"] for t in train], color="0.6", lw=1, label="training episodes")
     if evals:
         x = [e["env_steps"] / 1e3 for e in evals]
         ax1.plot(x, [e["forward_speed_mean"] for e in evals], "o-", color="C3", ms=4, label="evaluation (mean action)")
         ax2.plot(x, [e["episode_length_mean"] for e in evals], "o-", color="C3", ms=4, label="evaluation")
+    fe = result.get("final_eval")
+    if fe and fe.get("env_steps") is not None and "forward_speed_mean" in fe:
+        x = fe["env_steps"] / 1e3
+        ax1.plot([x], [fe["forward_speed_mean"]], "*", color="C0", ms=12,
+                 label=f"wildwalk eval, {fe.get('episodes')} episodes")
+        ax2.plot([x], [fe["episode_length_mean"]], "*", color="C0", ms=12, label="wildwalk eval")
     for v in THRESHOLDS.values():
         ax1.axhline(v, color="k", ls=":", lw=0.8)
     for name, m in result["milestones"].items():
@@ -354,8 +363,13 @@ def main(argv: list[str] | None = None) -> int:
     print(("resuming" if resume else "starting") + ": " + " ".join(cmd), flush=True)
     proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT)
     stopped_early = False
+    interrupted = []
 
-    def forward(signum, frame):  # Ctrl-C / SIGTERM: let the run checkpoint, then report
+    def forward(signum, frame):  # Ctrl-C / SIGTERM: let the run checkpoint, report, skip the closing eval
+        if interrupted:  # a second signal: stop now
+            proc.kill()
+            raise SystemExit(130)
+        interrupted.append(signum)
         proc.send_signal(signal.SIGTERM)
 
     signal.signal(signal.SIGTERM, forward)
@@ -374,7 +388,7 @@ def main(argv: list[str] | None = None) -> int:
             proc.wait()
         log.close()
     result = report()
-    if args.final_eval_episodes > 0 and (args.run_dir / "checkpoints").exists():
+    if args.final_eval_episodes > 0 and not interrupted and (args.run_dir / "checkpoints").exists():
         result["final_eval"] = final_eval(args.run_dir, args.final_eval_episodes, seed=12345)
         write(result, prefix)
     print(summary_line(result))

@@ -21,7 +21,7 @@ RESET_MODES = ("standup", "teleport")
 class TaskConfig:
     """Defaults for the OP3 court task. Units: seconds, radians, metres, m/s.
 
-    Reward (per 50 ms control step):  r = w_velocity · clip(v_fwd, 0, v_max)
+    Reward (per 50 ms control step):  r = w_velocity · clip(mean over velocity_window_s of v_fwd, 0, v_max)
                                         + w_upright · upright
                                         − w_turning · (1 − cos Δψ_500ms)
     See :mod:`wildwalk.task.reward` for why these weights.
@@ -34,6 +34,7 @@ class TaskConfig:
     # --- reward ---
     w_velocity: float = 1.5  # per m/s of estimated forward speed: 0.2 m/s walk → 0.30 per step
     max_reward_speed: float = 0.5  # m/s; speeds above are not paid (no-slip estimate is unreliable there)
+    velocity_window_s: float = 0.5  # the speed paid is the estimate's mean over this long: net motion, not sway
     w_upright: float = 0.1  # standing perfectly upright → 0.10 per step
     w_turning: float = 2.0  # × (1 − cos Δψ over 500 ms); spinning at 2 rad/s costs ≈ 0.92 per step
 
@@ -80,8 +81,8 @@ class TaskConfig:
         for name in ("history_length", "max_episode_steps", "standup_attempts", "standup_settle_frames",
                      "frozen_sensor_frames"):
             positive_int(name)
-        for name in ("heading_window_s", "max_reward_speed", "standup_settle_s", "standup_settle_gyro",
-                     "standup_check_s", "battery_change_every_s"):
+        for name in ("heading_window_s", "max_reward_speed", "velocity_window_s", "standup_settle_s",
+                     "standup_settle_gyro", "standup_check_s", "battery_change_every_s"):
             positive(name)
         for name in ("w_velocity", "w_upright", "w_turning", "inter_episode_pause_s", "battery_change_s"):
             non_negative(name)

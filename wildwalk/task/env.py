@@ -136,6 +136,7 @@ class OP3CourtEnv(gymnasium.Env):
         self._actions = SafeActionPipeline(JOINT_LOWER, JOINT_UPPER, WALK_READY, config.action_filter)
         self._heading = HeadingEstimator(self._window_steps, dt)
         self._velocity = VelocityEstimator(dt)
+        self._paid_speed = reward_fns.ForwardSpeedWindow(max(1, int(round(config.velocity_window_s / dt))))
         self._history = ProprioHistory(config.history_length)
         self._pixels: collections.deque[np.ndarray] = collections.deque(maxlen=NUM_FRAMES)
         self._standup = StandUpController(config)
@@ -179,6 +180,7 @@ class OP3CourtEnv(gymnasium.Env):
         self._last_command = self._actions.filter.state.copy()
         self._heading.reset(clean)
         self._velocity.reset(clean)
+        self._paid_speed.reset()
         self._history.reset(**self._entry(clean, self._last_command, np.zeros(3)))
         self._pixels.clear()
         for _ in range(NUM_FRAMES):
@@ -207,7 +209,8 @@ class OP3CourtEnv(gymnasium.Env):
         self._pixels.append(self._image(clean))
 
         uz = up_z(clean.orientation)
-        terms = reward_fns.reward_terms(float(velocity[0]), uz, delta, self.config)
+        paid_speed = self._paid_speed.update(float(velocity[0]))  # mean over the last 0.5 s: net motion, not sway
+        terms = reward_fns.reward_terms(paid_speed, uz, delta, self.config)
         reward = reward_fns.combine(terms, self.config) if fault is None else 0.0
         terminated = fault is None and termination.terminated(uz, self.config)
         truncated = fault is not None or termination.truncated(self._steps, self.config)

@@ -1,6 +1,6 @@
 """The reward: pure functions of sensor-derived quantities (estimated velocity, gravity direction, heading change).
 
-    r = w_velocity · clip(v_forward, 0, v_max)                       velocity: paid for forward motion only
+    r = w_velocity · clip(mean_500ms(v_forward), 0, v_max)           velocity: paid for forward motion only
       + w_upright  · clip((up_z − cos θ_max) / (1 − cos θ_max), 0, 1)   upright: 1 vertical, 0 at the threshold
       − w_turning  · (1 − cos Δψ_500ms)                               no turning: ≈ Δψ²/2, small turns ~free
 
@@ -14,6 +14,13 @@ Why these weights (defaults in :class:`wildwalk.task.config.TaskConfig`):
   than a penalty, as in the paper ("paid for positive forward velocity"): the no-slip estimate is noisy and a
   penalty would mostly punish sway. The clip bounds what a spurious estimate (a foot that slips, or kicks in the
   air) can pay.
+- The velocity is averaged over the last ``velocity_window_s`` (0.5 s, ten control steps) *before* it is clipped:
+  net forward motion is paid, sway is not. Clipping each 50 ms estimate instead pays for any oscillation — the
+  backward half earns nothing, the forward half earns — and the per-step no-slip estimate of a robot rocking on
+  the spot has a standard deviation of about 0.2 m/s. Measured on a DMPO blind agent that had learned to stand in
+  place (true speed −0.004 m/s): per-step clipping paid it 0.10 m/s of "forward speed" (0.15 per step, more than
+  its upright term, about what walking at 0.1 m/s pays), the 0.5 s mean 0.045 m/s (mostly the estimate's
+  +0.03 m/s bias). With per-step clipping, walking hardly earned more than vibrating in place.
 - ``w_upright = 0.1``: standing still must pay clearly less than walking (0.1 against ≈ 0.4) or the agent settles
   for standing, but more than lying (0). It is the first thing a random policy can learn (the paper's robot first
   learned to stay up), and it keeps each step of a surviving episode positive so that not falling is worth it.
@@ -27,6 +34,7 @@ Why these weights (defaults in :class:`wildwalk.task.config.TaskConfig`):
 
 from __future__ import annotations
 
+import collections
 import dataclasses
 import math
 
@@ -47,6 +55,25 @@ def velocity_term(forward_velocity: float, max_speed: float) -> float:
     if not math.isfinite(forward_velocity):
         return 0.0
     return float(min(max(forward_velocity, 0.0), max_speed))
+
+
+class ForwardSpeedWindow:
+    """Mean of the estimated forward speed over the last ``steps`` control steps (fewer at an episode start):
+    what the velocity term clips, so that net forward motion is paid and sway is not (module docstring)."""
+
+    def __init__(self, steps: int):
+        if steps < 1:
+            raise ValueError(f"steps must be >= 1, got {steps}")
+        self._values: collections.deque[float] = collections.deque(maxlen=int(steps))
+
+    def reset(self) -> None:
+        self._values.clear()
+
+    def update(self, forward_velocity: float) -> float:
+        """Add this step's estimate (a non-finite one counts as 0: unknown pays nothing); return the mean."""
+        v = float(forward_velocity)
+        self._values.append(v if math.isfinite(v) else 0.0)
+        return float(sum(self._values) / len(self._values))
 
 
 def upright_term(up_z: float, max_inclination: float) -> float:

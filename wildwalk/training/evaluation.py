@@ -71,6 +71,6 @@ def summarize(episodes: list[Episode]) -> dict[str, Any]:
         # A fall: the true torso ended past the threshold, or the episode was terminated (the robot's own IMU
         # estimate passed it). The true-pose flag alone misses the terminations where the estimate crosses 60° a
         # step before the true tilt does (about 6% of falls in training).
-        out["falls"] = int(sum(bool(e.info.get("final_info", {}).get(FELL_KEY, False)) or bool(e.info.get("terminated"))
-                               for e in episodes))
+        out["falls"] = int(sum(bool(e.info.get("final_info", {}).get(FELL_KEY, False))
+                               or bool(e.info.get("terminated")) for e in episodes))
     return out

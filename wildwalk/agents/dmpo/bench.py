@@ -7,6 +7,7 @@
 
 from __future__ import annotations
 
+import os
 import time
 
 import gymnasium
@@ -44,7 +45,10 @@ def random_batch(space: gymnasium.spaces.Dict, batch_size: int, rng: np.random.G
 
 def learner_sgd_per_s(kind: str, batch_size: int = 32, seconds: float = 10.0, config: DMPOConfig | None = None,
                       min_steps: int = 5) -> dict:
-    """Median SGD steps/s over 1-second windows after compilation (and 2 warm-up steps)."""
+    """Median SGD steps/s over 1-second windows after compilation (and 2 warm-up steps).
+
+    Also reports the process CPU time per step and the load average: on a shared machine the wall-clock rate
+    falls with the load, CPU ms per step much less so."""
     config = (config or DMPOConfig()).replace(batch_size=batch_size)
     space = observation_space(kind)
     agent = DMPOAgent(config, space, ACTION_SPACE, seed=0)
@@ -54,7 +58,8 @@ def learner_sgd_per_s(kind: str, batch_size: int = 32, seconds: float = 10.0, co
     agent.learner.step(batches[0])
     compile_s = time.perf_counter() - t0
     agent.learner.step(batches[1])
-    rates, steps, start = [], 0, time.perf_counter()
+    load_before = os.getloadavg()[0]
+    rates, steps, start, cpu_start = [], 0, time.perf_counter(), time.process_time()
     window_start, window_steps = start, 0
     while time.perf_counter() - start < seconds or steps < min_steps:
         agent.learner.step(batches[steps % len(batches)])
@@ -66,8 +71,10 @@ def learner_sgd_per_s(kind: str, batch_size: int = 32, seconds: float = 10.0, co
             window_start, window_steps = now, 0
     if not rates:
         rates.append(steps / (time.perf_counter() - start))
+    cpu_ms = (time.process_time() - cpu_start) / steps * 1e3
     return {"kind": kind, "batch_size": batch_size, "sgd_per_s": float(np.median(rates)), "steps": steps,
-            "compile_s": compile_s}
+            "compile_s": compile_s, "cpu_ms_per_step": cpu_ms, "cpus": os.cpu_count(),
+            "load_average": max(load_before, os.getloadavg()[0])}
 
 
 def inference_latency_ms(kind: str = "vision", n: int = 1000, config: DMPOConfig | None = None) -> dict:
@@ -84,17 +91,22 @@ def inference_latency_ms(kind: str = "vision", n: int = 1000, config: DMPOConfig
         t = time.perf_counter()
         policy.act(obs, rng, deterministic=False)
         times.append((time.perf_counter() - t) * 1e3)
-    return {"kind": kind, "p50_ms": float(np.percentile(times, 50)), "p99_ms": float(np.percentile(times, 99))}
+    return {"kind": kind, "p50_ms": float(np.percentile(times, 50)), "p99_ms": float(np.percentile(times, 99)),
+            "load_average": os.getloadavg()[0]}
 
 
 def run_all(seconds: float = 10.0) -> dict:
     """The figures `wildwalk bench` reports for the learner and the actor (default batch)."""
     batch = DMPOConfig().batch_size
     latency = inference_latency_ms("vision")
+    blind, vision = learner_sgd_per_s("blind", batch, seconds), learner_sgd_per_s("vision", batch, seconds)
     return {
-        "learner_sgd_per_s_blind": learner_sgd_per_s("blind", batch, seconds)["sgd_per_s"],
-        "learner_sgd_per_s_vision": learner_sgd_per_s("vision", batch, seconds)["sgd_per_s"],
+        "learner_sgd_per_s_blind": blind["sgd_per_s"],
+        "learner_sgd_per_s_vision": vision["sgd_per_s"],
+        "learner_cpu_ms_per_step_blind": blind["cpu_ms_per_step"],
+        "learner_cpu_ms_per_step_vision": vision["cpu_ms_per_step"],
         "learner_batch_size": batch,
+        "learner_load_average": max(blind["load_average"], vision["load_average"]),
         "inference_ms_p50": latency["p50_ms"],
         "inference_ms_p99": latency["p99_ms"],
     }

@@ -91,7 +91,8 @@ def space_to_depth(x: jax.Array, factor: int) -> jax.Array:
 
 def max_pool_2x2(x: jax.Array) -> jax.Array:
     """Non-overlapping 2x2 max-pool as reshape + max. IMPALA uses an overlapping 3x3/2 pool; on XLA's CPU backend
-    its gradient (select-and-scatter) cost more than all the convolutions of a stage, this one is elementwise."""
+    its gradient (select-and-scatter) took about a third of the encoder's forward+backward time; this one's
+    gradient is elementwise."""
     if x.shape[1] % 2 or x.shape[2] % 2:  # odd sizes: repeat the last row/column
         x = jnp.pad(x, ((0, 0), (0, x.shape[1] % 2), (0, x.shape[2] % 2), (0, 0)), mode="edge")
     b, h, w, c = x.shape
@@ -103,7 +104,9 @@ class ImpalaResNet(nn.Module):
 
     ``stem`` decides what happens to the image first: "space_to_depth" folds each ``stem_factor`` x
     ``stem_factor`` patch into channels (keeps every pixel; 64x64x6 -> 32x32x24), "avg_pool" averages it away,
-    "none" runs the ResNet at full resolution (about 4x the compute; see bench.py for the numbers).
+    "none" runs the ResNet at full resolution. Encoder forward+backward, batch 32 of 64x64x6, channels
+    (16, 32, 32), on the 2-core dev machine: full resolution with IMPALA's 3x3 pool 150 ms, with the 2x2 pool
+    105 ms; space_to_depth 35 ms; avg_pool 23 ms. Forward only: 34 / 8 / 8 ms.
     """
 
     channels: Sequence[int] = (16, 32, 32)
