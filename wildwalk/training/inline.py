@@ -293,12 +293,16 @@ class InlineRunner:
         actor = Actor(env, self._make_policy(), self.weights, actor_id=index, seed=t.seed * 1000 + index,
                       location=t.location or getattr(env.unwrapped, "location", None))
         try:
-            while not (self._collect_done.is_set() or self._abort.is_set()):
-                if not self.limiter.wait_for_actor(timeout=0.5):
-                    continue
+            while not self._abort.is_set():
+                # Evaluation first: an evaluation that falls due with the last training episode still runs, so
+                # every run ends with the evaluation of the policy it trained up to then.
                 if index == 0 and self._eval_due():
                     for _ in range(t.eval_episodes):
                         self._collect(actor.run_episode(deterministic=True, stop=self._abort), evaluation=True)
+                    continue
+                if self._collect_done.is_set():
+                    break
+                if not self.limiter.wait_for_actor(timeout=0.5):
                     continue
                 self._collect(actor.run_episode(stop=self._abort))
         except BaseException as exc:  # noqa: BLE001 — reported by the learner thread, which stops the run
