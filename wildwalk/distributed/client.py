@@ -30,6 +30,7 @@ import numpy as np
 from wildwalk.distributed import codec
 from wildwalk.distributed.gateway import gateway_pb2 as pb
 from wildwalk.distributed.gateway import gateway_pb2_grpc as pb_grpc
+from wildwalk.replay.durable import atomic_write, fsync_dir
 from wildwalk.replay.store import EpisodeStore
 from wildwalk.types import Episode
 
@@ -73,25 +74,6 @@ class Backoff:
     @property
     def ready(self) -> bool:
         return time.monotonic() >= self.next_try
-
-
-def _fsync_dir(directory: Path) -> None:
-    """Make a rename or unlink in ``directory`` survive a power cut."""
-    fd = os.open(directory, os.O_RDONLY)
-    try:
-        os.fsync(fd)
-    finally:
-        os.close(fd)
-
-
-def _atomic_write(path: Path, data: bytes) -> None:
-    tmp = path.with_name(f".tmp-{path.name}")
-    with open(tmp, "wb") as f:
-        f.write(data)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
-    _fsync_dir(path.parent)
 
 
 # ---------------------------------------------------------------------------------------------------- the link
@@ -188,7 +170,7 @@ class Spool:
             f.flush()
             os.fsync(f.fileno())
         path.unlink(missing_ok=True)
-        _fsync_dir(path.parent)
+        fsync_dir(path.parent)
 
     def uploaded_ids(self) -> list[str]:
         if not self.uploaded_log.exists():
@@ -217,8 +199,8 @@ class Spool:
         target = self.rejected_dir / path.name
         os.replace(path, target)
         (self.rejected_dir / f"{path.name}.reason.txt").write_text(reason + "\n")
-        _fsync_dir(self.rejected_dir)
-        _fsync_dir(path.parent)
+        fsync_dir(self.rejected_dir)
+        fsync_dir(path.parent)
         return target
 
 
@@ -320,7 +302,7 @@ class RemoteWeights:
             return False
         self._current = got
         if self.cache_path is not None:
-            _atomic_write(self.cache_path, codec.encode_weights({"version": np.int64(got[0]), "params": got[1]}))
+            atomic_write(self.cache_path, codec.encode_weights({"version": np.int64(got[0]), "params": got[1]}))
         return True
 
     def wait_for_first(self, timeout_s: float) -> None:

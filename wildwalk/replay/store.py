@@ -38,7 +38,6 @@ class CorruptEpisodeWarning(UserWarning):
     """An episode file could not be read; it was skipped (the message names it)."""
 
 
-_fsync_dir = fsync_dir  # older name, used by wildwalk.distributed.client
 
 
 def _json_default(value):

@@ -28,7 +28,6 @@ class CorruptCheckpointWarning(UserWarning):
     """A checkpoint file could not be read; an older one is used (the message names it)."""
 
 
-_atomic_write = atomic_write  # older name, used by wildwalk.distributed.client
 
 
 class CheckpointDir:
