@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import signal
 import threading
 import time
 from pathlib import Path
@@ -333,6 +334,7 @@ class InlineRunner:
         last_ckpt = last_log = last_progress = time.monotonic()
         log_sgd, log_env, sums, count = self.limiter.sgd_steps, self.limiter.env_steps, {}, 0
         interrupted = False
+        previous_handlers = self._defer_stop_signals()
         try:
             while True:
                 if self._stop_requested.is_set():
@@ -378,10 +380,29 @@ class InlineRunner:
             self.progress.log(f"checkpoint {path} ({self.limiter.env_steps:,} env steps, "
                               f"{self.limiter.sgd_steps:,} SGD steps)")
             self.metrics.close()
+            for sig, handler in previous_handlers.items():
+                signal.signal(sig, handler)
         if self._errors:
             raise self._errors[0]
         return {"env_steps": self.limiter.env_steps, "sgd_steps": self.limiter.sgd_steps,
                 "episodes": self._episodes, "interrupted": interrupted, "time": self.elapsed()}
+
+    def _defer_stop_signals(self) -> dict:
+        """While the learner runs, SIGINT / SIGTERM only *request* the stop, honoured between learner steps.
+
+        Raised as KeyboardInterrupt at an arbitrary bytecode, a signal could land after the jitted step had
+        consumed (donated) the old train state but before the new one was kept: the final checkpoint then had
+        nothing to save ("Array has been deleted") and the run lost everything since its last periodic checkpoint.
+        A second signal stops at once. Returns the handlers to restore (none outside the main thread)."""
+        if threading.current_thread() is not threading.main_thread():
+            return {}
+
+        def request_stop(signum, frame):
+            if self._stop_requested.is_set():
+                raise KeyboardInterrupt
+            self._stop_requested.set()
+
+        return {sig: signal.signal(sig, request_stop) for sig in (signal.SIGINT, signal.SIGTERM)}
 
     def _log_learner(self, sums: dict, count: int, dt: float, env0: int, sgd0: int) -> None:
         row = {f"{k}": v / count for k, v in sums.items()} if count else {}
