@@ -45,7 +45,10 @@ def _stop(proc: subprocess.Popen, timeout_s: float = 15.0) -> None:
 @pytest.fixture(scope="session")
 def roscore(tmp_path_factory):
     if not ros1_available() or shutil.which("rosmaster") is None:
-        pytest.skip("ROS 1 not installed (Debian: ros-core python3-rospy ...; then scripts/link_ros_python.sh)")
+        message = "ROS 1 not installed (Debian: ros-core python3-rospy ...; then scripts/link_ros_python.sh)"
+        if os.environ.get("CI"):  # `make test` installs ROS: in CI its absence is a broken install step, not a skip
+            pytest.fail(message)
+        pytest.skip(message)  # a developer's machine without ROS can still run everything else
     import rosgraph
 
     port = _free_port()

@@ -4,16 +4,13 @@ after the jitted step had donated the old state but before the new one was kept:
 
 import os
 import signal
-import threading
 
-import pytest
 
 from wildwalk.training.checkpoint import CheckpointDir
 from wildwalk.training.inline import InlineRunner
 from test_inline_runner import tiny_config
 
 
-@pytest.mark.skipif(threading.current_thread() is not threading.main_thread(), reason="signals need the main thread")
 def test_sigterm_inside_a_learner_step_still_checkpoints(tmp_path):
     runner = InlineRunner(tiny_config(steps=100_000), tmp_path / "run", quiet=True)
     learner = runner.agent.learner

@@ -32,9 +32,8 @@ def evaluate(run_dir: Path, context: str | None, episodes: int, seed: int) -> di
     from wildwalk.actor import Actor
     from wildwalk.config import RunConfig
     from wildwalk.replay import EpisodeStore
-    from wildwalk.training.checkpoint import CheckpointDir
     from wildwalk.training.evaluation import summarize
-    from wildwalk.training.inline import build_agent, load_learner_state
+    from wildwalk.training.inline import load_latest_agent
 
     if episodes < 1:
         raise WildwalkError(f"--episodes must be >= 1, got {episodes}")
@@ -42,17 +41,12 @@ def evaluate(run_dir: Path, context: str | None, episodes: int, seed: int) -> di
     if not config_path.exists():
         raise WildwalkError(f"{config_path} does not exist (is {run_dir} a run directory?)")
     config = RunConfig.load(config_path)
-    found = CheckpointDir(run_dir / "checkpoints").load_latest()
-    if found is None:
-        raise WildwalkError(f"{run_dir / 'checkpoints'} holds no readable checkpoint yet")
-    state, ckpt_path = found
     # wildwalk.eval (issue 8): the context's env (incl. the fixed-start wall-reaction test), recording true paths
     from wildwalk.eval.contexts import make_eval_env, nominal_turn_rate, turning_side
 
     side = turning_side(nominal_turn_rate(run_dir))
     env, start = make_eval_env(config, context, seed, side)
-    agent = build_agent(config, env)
-    load_learner_state(agent.learner, state, ckpt_path)
+    agent, state, ckpt_path = load_latest_agent(run_dir, config, env)
     actor = Actor(env, agent.make_policy(), None, actor_id="eval", seed=seed,
                   location=config.train.location or getattr(env.unwrapped, "location", None))
     store = EpisodeStore(run_dir / "eval_episodes", compress=config.replay.compress_episodes)

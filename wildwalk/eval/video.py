@@ -57,20 +57,6 @@ class FrameRecorder(gymnasium.Wrapper):
         return out
 
 
-def _latest_policy(run_dir: Path, config, env):
-    """The policy of the run's newest checkpoint (the same loading steps as ``wildwalk eval``)."""
-    from wildwalk.training.checkpoint import CheckpointDir
-    from wildwalk.training.inline import build_agent, load_learner_state
-
-    found = CheckpointDir(run_dir / "checkpoints").load_latest()
-    if found is None:
-        raise WildwalkError(f"{run_dir / 'checkpoints'} holds no readable checkpoint yet")
-    state, path = found
-    agent = build_agent(config, env)
-    load_learner_state(agent.learner, state, path)
-    return agent.make_policy(), path, int(state["counters"]["env_steps"])
-
-
 def record_video(run_dir: Path, out: Path, context: str | None = None, seed: int = 12345,
                  max_steps: int | None = None, fps: int = 20) -> dict[str, Any]:
     """Record one evaluation episode of the run's latest policy to ``out`` (MP4); returns what was recorded."""
@@ -79,6 +65,7 @@ def record_video(run_dir: Path, out: Path, context: str | None = None, seed: int
     from wildwalk.actor import Actor
     from wildwalk.config import RunConfig
     from wildwalk.eval.contexts import make_eval_env, nominal_turn_rate, turning_side
+    from wildwalk.training.inline import load_latest_agent
 
     run_dir = Path(run_dir)
     config = RunConfig.load(run_dir / "config.json")
@@ -91,7 +78,8 @@ def record_video(run_dir: Path, out: Path, context: str | None = None, seed: int
     writer = imageio.get_writer(out, fps=fps, codec="libx264", quality=7, macro_block_size=16,
                                 ffmpeg_log_level="error")
     try:
-        policy, ckpt, env_steps = _latest_policy(run_dir, config, env)
+        agent, state, ckpt = load_latest_agent(run_dir, config, env)
+        policy, env_steps = agent.make_policy(), int(state["counters"]["env_steps"])
         recorder = FrameRecorder(env, writer.append_data)
         actor = Actor(recorder, policy, None, actor_id="video", seed=seed, max_episode_steps=max_steps)
         episode = actor.run_episode(deterministic=True)
