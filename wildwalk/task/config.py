@@ -21,7 +21,7 @@ RESET_MODES = ("standup", "teleport")
 class TaskConfig:
     """Defaults for the OP3 court task. Units: seconds, radians, metres, m/s.
 
-    Reward (per 50 ms control step):  r = w_velocity · clip(mean over velocity_window_s of v_fwd, 0, v_max)
+    Reward (per 50 ms control step):  r = w_velocity · clip(mean over velocity_window_s of gate · v_fwd, 0, v_max)
                                         + w_upright · upright
                                         − w_turning · (1 − cos Δψ_500ms)
     See :mod:`wildwalk.task.reward` for why these weights.
@@ -37,6 +37,13 @@ class TaskConfig:
     velocity_window_s: float = 0.5  # the speed paid is the estimate's mean over this long: net motion, not sway
     w_upright: float = 0.1  # standing perfectly upright → 0.10 per step
     w_turning: float = 2.0  # × (1 − cos Δψ over 500 ms); spinning at 2 rad/s costs ≈ 0.92 per step
+    # Velocity is paid only for motion made on its feet (see reward.velocity_gate): full weight while the lowest
+    # sole point is ≥ stance_full_height below the torso (walk-ready: 0.245 m) and the torso within
+    # gate_full_tilt of vertical, nothing at ≤ stance_zero_height (sitting: ≈ 0.12 m) or ≥ gate_zero_tilt (a dive).
+    stance_full_height: float = 0.20  # m
+    stance_zero_height: float = 0.16  # m
+    gate_full_tilt: float = math.radians(20.0)
+    gate_zero_tilt: float = math.radians(35.0)
 
     # --- termination and fall detection ---
     max_inclination: float = math.radians(60.0)  # torso tilt from vertical that ends an episode (= ROBOTIS's 60°)
@@ -81,7 +88,8 @@ class TaskConfig:
         for name in ("history_length", "max_episode_steps", "standup_attempts", "standup_settle_frames",
                      "frozen_sensor_frames"):
             positive_int(name)
-        for name in ("heading_window_s", "max_reward_speed", "velocity_window_s", "standup_settle_s",
+        for name in ("heading_window_s", "max_reward_speed", "velocity_window_s", "stance_full_height",
+                     "stance_zero_height", "gate_full_tilt", "gate_zero_tilt", "standup_settle_s",
                      "standup_settle_gyro", "standup_check_s", "battery_change_every_s"):
             positive(name)
         for name in ("w_velocity", "w_upright", "w_turning", "inter_episode_pause_s", "battery_change_s"):
@@ -94,6 +102,12 @@ class TaskConfig:
                               f"radians in (0, max_inclination={self.max_inclination:.3f})")
         if not (isinstance(self.action_filter, int | float) and 0 <= self.action_filter < 1):
             raise ConfigError("action_filter", self.action_filter, "a number in [0, 1)")
+        if not self.stance_zero_height < self.stance_full_height:
+            raise ConfigError("stance_zero_height", self.stance_zero_height,
+                              f"metres below stance_full_height={self.stance_full_height}")
+        if not self.gate_full_tilt < self.gate_zero_tilt < math.pi / 2:
+            raise ConfigError("gate_zero_tilt", self.gate_zero_tilt,
+                              f"radians in (gate_full_tilt={self.gate_full_tilt:.3f}, π/2)")
         if self.reset_mode not in RESET_MODES:
             raise ConfigError("reset_mode", self.reset_mode, " | ".join(RESET_MODES))
 

@@ -209,7 +209,10 @@ class OP3CourtEnv(gymnasium.Env):
         self._pixels.append(self._image(clean))
 
         uz = up_z(clean.orientation)
-        paid_speed = self._paid_speed.update(float(velocity[0]))  # mean over the last 0.5 s: net motion, not sway
+        # Only motion made on its feet counts (sitting and diving move the estimate, not the robot walking), and
+        # the speed paid is the mean over the last 0.5 s: net motion, not sway. See wildwalk.task.reward.
+        gate = reward_fns.velocity_gate(self._velocity.support_height, inclination(clean.orientation), self.config)
+        paid_speed = self._paid_speed.update(gate * float(velocity[0]))
         terms = reward_fns.reward_terms(paid_speed, uz, delta, self.config)
         reward = reward_fns.combine(terms, self.config) if fault is None else 0.0
         terminated = fault is None and termination.terminated(uz, self.config)
@@ -307,6 +310,7 @@ class OP3CourtEnv(gymnasium.Env):
         info: dict[str, Any] = {
             "reward_terms": reward_fns.as_dict(terms) if terms is not None else None,
             "velocity_estimate": np.asarray(velocity, dtype=np.float64).copy(),
+            "support_height": float(self._velocity.support_height),
             "heading_change": float(self._heading.window_change),
             "inclination": float(inclination(frame.orientation)),
             "experiment_time": float(self.clock.elapsed),

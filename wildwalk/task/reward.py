@@ -1,8 +1,23 @@
 """The reward: pure functions of sensor-derived quantities (estimated velocity, gravity direction, heading change).
 
-    r = w_velocity · clip(mean_500ms(v_forward), 0, v_max)           velocity: paid for forward motion only
+    r = w_velocity · clip(mean_500ms(gate · v_forward), 0, v_max)    velocity: paid for forward motion only
       + w_upright  · clip((up_z − cos θ_max) / (1 − cos θ_max), 0, 1)   upright: 1 vertical, 0 at the threshold
       − w_turning  · (1 − cos Δψ_500ms)                               no turning: ≈ Δψ²/2, small turns ~free
+
+Why the gate: the no-slip estimate measures how the legs move under the torso, which is the body's motion only
+while a foot stands on the ground below it. Two cheap ways to make it read "forward" were found by every DMPO run
+without it (docs/learning.md): *diving* — the torso really moves forward while the robot topples (0.3-0.6 m/s for
+the 12-18 steps of a fall, worth about as much to a γ = 0.99 agent as standing for the rest of the episode) — and
+*sitting and pedalling* — torso 0.126 m above the floor against a wall, feet waving in the air, estimate
+0.1-0.2 m/s while the robot does not move. So each step's estimate is multiplied, before the 0.5 s mean, by
+
+    gate = ramp(support height: 0 at 0.16 m, 1 at 0.20 m) · ramp(tilt: 1 at 20°, 0 at 35°)
+
+where the support height is how far the lowest sole point lies below the torso (forward kinematics of the measured
+joints in the heading frame; walk-ready 0.245 m, the scripted gait's stance ≥ 0.22 m, a squat-and-lean 0.23 m) and
+the tilt is the orientation estimate's. Walking upright is paid in full; a sitting robot cannot have a foot 0.16 m
+below its torso, and a dive is past 30° before it is fast. Both inputs are sensor-derived: the same code runs on
+the real OP3.
 
 Why these weights (defaults in :class:`wildwalk.task.config.TaskConfig`):
 
@@ -74,6 +89,24 @@ class ForwardSpeedWindow:
         v = float(forward_velocity)
         self._values.append(v if math.isfinite(v) else 0.0)
         return float(sum(self._values) / len(self._values))
+
+
+def _ramp(x: float, zero: float, full: float) -> float:
+    """0 at ``zero``, 1 at ``full``, linear between and clipped outside (either direction)."""
+    if not math.isfinite(x):
+        return 0.0
+    return float(min(max((x - zero) / (full - zero), 0.0), 1.0))
+
+
+def velocity_gate(support_height: float, inclination: float, config: TaskConfig) -> float:
+    """How much of this step's estimated velocity counts, in [0, 1]: 1 while the robot can be on its feet, 0 when
+    the no-slip estimate cannot be trusted as walking (module docstring, "Why the gate").
+
+    ``support_height``: the lowest sole point's depth below the torso by forward kinematics (m);
+    ``inclination``: the torso's tilt from vertical by the orientation estimate (rad). Both are sensor-derived."""
+    stance = _ramp(support_height, config.stance_zero_height, config.stance_full_height)
+    tilt = _ramp(inclination, config.gate_zero_tilt, config.gate_full_tilt)
+    return stance * tilt
 
 
 def upright_term(up_z: float, max_inclination: float) -> float:

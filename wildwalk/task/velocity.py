@@ -114,6 +114,9 @@ class VelocityEstimator:
         self._prev_time = 0.0
         self.velocity = np.zeros(3)
         self.stance_foot = 0  # 0 left, 1 right: the foot of the contact point last used
+        # How far the lowest sole point is below the torso (heading frame, m): ≈ 0.245 standing in walk-ready,
+        # ≈ 0.12 or less sitting. The reward pays velocity only when the robot can be standing on that point.
+        self.support_height = 0.0
 
     def points_in_heading_frame(self, frame: SensorFrame) -> np.ndarray:
         return self.kinematics.points_in_torso(frame.joint_pos) @ tilt_matrix(frame.orientation).T
@@ -122,12 +125,14 @@ class VelocityEstimator:
         self._prev_points = self.points_in_heading_frame(frame)
         self._prev_time = float(frame.time)
         self.velocity = np.zeros(3)
+        self.support_height = float(-self._prev_points[:, 2].min())
 
     def update(self, frame: SensorFrame, heading_delta: float) -> np.ndarray:
         """Velocity over the step ending at ``frame``; ``heading_delta`` is the heading change over that step."""
         points = self.points_in_heading_frame(frame)
         if self._prev_points is None:
             self._prev_points, self._prev_time = points, float(frame.time)
+            self.support_height = float(-points[:, 2].min())
             return self.velocity.copy()
         dt = float(frame.time) - self._prev_time
         if not (0.0 < dt < 10 * self.nominal_dt):
@@ -135,5 +140,6 @@ class VelocityEstimator:
         contact = int(np.argmin(points[:, 2] + self._prev_points[:, 2]))
         self.stance_foot = int(self.kinematics.foot_of_point[contact])
         self.velocity = -(points[contact] - rot_z(-heading_delta) @ self._prev_points[contact]) / dt
+        self.support_height = float(-points[contact, 2])
         self._prev_points, self._prev_time = points, float(frame.time)
         return self.velocity.copy()
