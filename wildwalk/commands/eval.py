@@ -1,6 +1,7 @@
 """``wildwalk eval``: run a trained policy's mean action for a few episodes and report design.md's metrics.
 
-The policy is the newest checkpoint's. Episodes are stored under ``RUN/eval_episodes/`` (nothing collected is
+The policy is the newest checkpoint's, or a run's exported ``policy.msgpack`` (``wildwalk export``; the shipped
+``--pretrained`` ones). Episodes are stored under ``RUN/eval_episodes/`` (nothing collected is
 lost, and training never replays them) and the summary is saved as ``RUN/eval/<context>-<time>.json``.
 """
 
@@ -15,7 +16,7 @@ from wildwalk.errors import WildwalkError
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--run-dir", type=Path, required=True, help="the run to evaluate")
+    add_policy_source(parser, "evaluate")
     parser.add_argument("--context", default=None,
                         help="evaluation context of the OP3 court: nominal | extra-wall | black-floor | robot3 | "
              "wall-reaction | wall-reaction-open (default: the run's training context)")
@@ -28,12 +29,32 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "RUN/eval/table2.md and RUN/eval/table2.json")
 
 
+def add_policy_source(parser, what: str) -> None:
+    """--run-dir RUN, or --pretrained NAME (a policy shipped in wildwalk.pretrained, copied into --run-dir or
+    runs/pretrained-NAME first): shared by the commands that run a trained policy."""
+    parser.add_argument("--run-dir", type=Path, default=None, help=f"the run whose latest policy to {what}")
+    parser.add_argument("--pretrained", default=None, metavar="NAME",
+                        help="a policy shipped with wildwalk instead of a run of yours (e.g. blind); copied into "
+                             "--run-dir, default runs/pretrained-NAME")
+
+
+def resolve_policy_source(args) -> Path:
+    if args.pretrained is None:
+        if args.run_dir is None:
+            raise WildwalkError("give --run-dir RUN, or --pretrained NAME for a policy shipped with wildwalk")
+        return args.run_dir
+    from wildwalk.pretrained import materialise
+
+    args.run_dir = materialise(args.pretrained, args.run_dir)
+    return args.run_dir
+
+
 def evaluate(run_dir: Path, context: str | None, episodes: int, seed: int) -> dict:
     from wildwalk.actor import Actor
     from wildwalk.config import RunConfig
     from wildwalk.replay import EpisodeStore
     from wildwalk.training.evaluation import summarize
-    from wildwalk.training.inline import load_latest_agent
+    from wildwalk.training.policy_file import load_latest_policy
 
     if episodes < 1:
         raise WildwalkError(f"--episodes must be >= 1, got {episodes}")
@@ -46,8 +67,8 @@ def evaluate(run_dir: Path, context: str | None, episodes: int, seed: int) -> di
 
     side = turning_side(nominal_turn_rate(run_dir))
     env, start = make_eval_env(config, context, seed, side)
-    agent, state, ckpt_path = load_latest_agent(run_dir, config, env)
-    actor = Actor(env, agent.make_policy(), None, actor_id="eval", seed=seed,
+    policy, counters, ckpt_path = load_latest_policy(run_dir, config, env)
+    actor = Actor(env, policy, None, actor_id="eval", seed=seed,
                   location=config.train.location or getattr(env.unwrapped, "location", None))
     store = EpisodeStore(run_dir / "eval_episodes", compress=config.replay.compress_episodes)
     collected = []
@@ -61,8 +82,8 @@ def evaluate(run_dir: Path, context: str | None, episodes: int, seed: int) -> di
     summary.update(
         context=context or config.train.context or getattr(env.unwrapped, "context", None),
         checkpoint=ckpt_path.name,
-        env_steps=int(state["counters"]["env_steps"]),
-        sgd_steps=int(state["counters"]["sgd_steps"]),
+        env_steps=counters.get("env_steps"),
+        sgd_steps=counters.get("sgd_steps"),
     )
     out_dir = run_dir / "eval"
     out_dir.mkdir(exist_ok=True)
@@ -76,6 +97,7 @@ def evaluate(run_dir: Path, context: str | None, episodes: int, seed: int) -> di
 
 
 def run(args: argparse.Namespace) -> int:
+    resolve_policy_source(args)
     if args.all_contexts:  # wildwalk.eval (issue 8)
         from wildwalk.eval.table import run_all_contexts
 

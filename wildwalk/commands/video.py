@@ -6,9 +6,11 @@ import argparse
 import json
 from pathlib import Path
 
+from wildwalk.commands.eval import add_policy_source, resolve_policy_source
+
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--run-dir", type=Path, required=True, help="the run whose latest policy to film")
+    add_policy_source(parser, "film")
     parser.add_argument("--out", type=Path, default=None, help="MP4 file (default: RUN/videos/<context>.mp4)")
     parser.add_argument("--context", default=None,
                         help="evaluation context (see wildwalk eval --help; default: the run's training context)")
@@ -20,6 +22,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def run(args: argparse.Namespace) -> int:
     from wildwalk.eval.video import record_video
 
+    resolve_policy_source(args)
     out = args.out or args.run_dir / "videos" / f"{args.context or 'policy'}.mp4"
     print(json.dumps(record_video(args.run_dir, out, args.context, args.seed, args.max_steps), sort_keys=True))
     return 0

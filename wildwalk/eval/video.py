@@ -65,7 +65,7 @@ def record_video(run_dir: Path, out: Path, context: str | None = None, seed: int
     from wildwalk.actor import Actor
     from wildwalk.config import RunConfig
     from wildwalk.eval.contexts import make_eval_env, nominal_turn_rate, turning_side
-    from wildwalk.training.inline import load_latest_agent
+    from wildwalk.training.policy_file import load_latest_policy
 
     run_dir = Path(run_dir)
     config = RunConfig.load(run_dir / "config.json")
@@ -78,8 +78,8 @@ def record_video(run_dir: Path, out: Path, context: str | None = None, seed: int
     writer = imageio.get_writer(out, fps=fps, codec="libx264", quality=7, macro_block_size=16,
                                 ffmpeg_log_level="error")
     try:
-        agent, state, ckpt = load_latest_agent(run_dir, config, env)
-        policy, env_steps = agent.make_policy(), int(state["counters"]["env_steps"])
+        policy, counters, ckpt = load_latest_policy(run_dir, config, env)
+        env_steps = counters.get("env_steps")
         recorder = FrameRecorder(env, writer.append_data)
         actor = Actor(recorder, policy, None, actor_id="video", seed=seed, max_episode_steps=max_steps)
         episode = actor.run_episode(deterministic=True)

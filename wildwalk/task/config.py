@@ -24,6 +24,7 @@ class TaskConfig:
     Reward (per 50 ms control step):  r = w_velocity · clip(mean over velocity_window_s of gate · v_fwd, 0, v_max)
                                         + w_upright · upright
                                         − w_turning · (1 − cos Δψ_500ms)
+                                        − fall_penalty on the step that terminates the episode
     See :mod:`wildwalk.task.reward` for why these weights.
     """
 
@@ -40,6 +41,7 @@ class TaskConfig:
     # Velocity is paid only for motion made on its feet (see reward.velocity_gate): full weight while the lowest
     # sole point is ≥ stance_full_height below the torso (walk-ready: 0.245 m) and the torso within
     # gate_full_tilt of vertical, nothing at ≤ stance_zero_height (sitting: ≈ 0.12 m) or ≥ gate_zero_tilt (a dive).
+    fall_penalty: float = 0.0  # subtracted on the step that ends the episode by a fall (IMU tilt past the limit)
     stance_full_height: float = 0.20  # m
     stance_zero_height: float = 0.16  # m
     gate_full_tilt: float = math.radians(20.0)
@@ -92,7 +94,8 @@ class TaskConfig:
                      "stance_zero_height", "gate_full_tilt", "gate_zero_tilt", "standup_settle_s",
                      "standup_settle_gyro", "standup_check_s", "battery_change_every_s"):
             positive(name)
-        for name in ("w_velocity", "w_upright", "w_turning", "inter_episode_pause_s", "battery_change_s"):
+        for name in ("w_velocity", "w_upright", "w_turning", "fall_penalty", "inter_episode_pause_s",
+                     "battery_change_s"):
             non_negative(name)
         if not (isinstance(self.max_inclination, int | float) and 0 < self.max_inclination < math.pi / 2):
             raise ConfigError("max_inclination", self.max_inclination, "radians in (0, π/2)")

@@ -216,6 +216,8 @@ class OP3CourtEnv(gymnasium.Env):
         terms = reward_fns.reward_terms(paid_speed, uz, delta, self.config)
         reward = reward_fns.combine(terms, self.config) if fault is None else 0.0
         terminated = fault is None and termination.terminated(uz, self.config)
+        if terminated:
+            reward -= self.config.fall_penalty  # sensor-derived like the fall itself (wildwalk.task.reward)
         truncated = fault is not None or termination.truncated(self._steps, self.config)
         self._last_terminated = terminated
         info = self._info(clean, velocity, terms, sensor_fault=fault)

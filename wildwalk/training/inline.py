@@ -103,19 +103,6 @@ def load_learner_state(learner, state: dict, path: Path) -> None:
                             f"(config.json or the code changed?): {exc}") from exc
 
 
-def load_latest_agent(run_dir: Path, config: RunConfig, env):
-    """The agent of a run's newest readable checkpoint, for ``wildwalk eval`` and videos.
-
-    Returns (agent, checkpoint state, checkpoint path); a run with no readable checkpoint is a clear error."""
-    found = CheckpointDir(Path(run_dir) / "checkpoints").load_latest()
-    if found is None:
-        raise WildwalkError(f"{Path(run_dir) / 'checkpoints'} holds no readable checkpoint yet")
-    state, path = found
-    agent = build_agent(config, env)
-    load_learner_state(agent.learner, state, path)
-    return agent, state, path
-
-
 class RunnerClosed(WildwalkError):
     """The runner is finishing and takes no more episodes (see :meth:`InlineRunner.insert_episode`)."""
 
