@@ -9,7 +9,8 @@ The actor knows three narrow things and nothing of the learner's internals:
 
 Exploration randomness: the policy draws its noise from the actor's own ``np.random.Generator`` (seeded by the
 actor's seed), passed as ``rng`` on every step — reproducible per actor, and no JAX key handling on the robot's
-20 Hz loop.
+20 Hz loop. With ``noise_exponent`` > 0 the actor passes a :class:`~wildwalk.exploration.ColoredNoise` drawn
+from that generator instead: the same per-step variance, correlated across the episode's steps.
 """
 
 from __future__ import annotations
@@ -83,6 +84,7 @@ class Actor:
         seed: int = 0,
         location: str | None = None,
         max_episode_steps: int | None = None,
+        noise_exponent: float = 0.0,
     ):
         self.env = env
         self.policy = policy
@@ -91,6 +93,12 @@ class Actor:
         self.location = location
         self.max_episode_steps = max_episode_steps
         self._np_rng = np.random.default_rng(seed)
+        # exploration noise: the generator itself (white, the paper's), or 1/f^β-correlated (wildwalk.exploration)
+        self._noise = None
+        if noise_exponent > 0:
+            from wildwalk.exploration import ColoredNoise
+
+            self._noise = ColoredNoise(noise_exponent, int(np.prod(env.action_space.shape)), self._np_rng)
         self._seed = seed
         self._count = itertools.count()
         self.policy_version = -1
@@ -121,8 +129,12 @@ class Actor:
         fault = None
         terminated = truncated = False
         start = time.time()
+        noise = self._np_rng
+        if self._noise is not None and not deterministic:
+            self._noise.new_episode()
+            noise = self._noise
         while not invalid and not (terminated or truncated):
-            action = np.asarray(self.policy.act(obs, self._np_rng, deterministic), np.float32)
+            action = np.asarray(self.policy.act(obs, noise, deterministic), np.float32)
             obs, reward, terminated, truncated, info = self.env.step(action)
             actions.append(action)
             rewards.append(float(reward))

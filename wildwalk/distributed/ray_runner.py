@@ -107,7 +107,8 @@ class RobotService:
         self.weights = _LearnerWeights(learner)
         version, params = self.weights.get_weights()
         self.actor = Actor(self.env, build_policy(config, self.env, version, params), self.weights,
-                           actor_id=actor_id, seed=seed, location=location)
+                           actor_id=actor_id, seed=seed, location=location,
+                           noise_exponent=config.dmpo.exploration_noise_exponent)
         self._stop = threading.Event()
         self.episodes = self.steps = 0
         self.steps_target = config.train.steps

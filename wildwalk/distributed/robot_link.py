@@ -177,9 +177,11 @@ def run_robot(client: GatewayClient, spool_dir: str | os.PathLike, robot: str = 
             from wildwalk.realtime.actor import RealtimeActor
 
             actor = RealtimeActor(env, env.unwrapped.robot, policy, weights, actor_id=name, seed=seed,
-                                  location=link.location or None)
+                                  location=link.location or None,
+                                  noise_exponent=config.dmpo.exploration_noise_exponent)
         else:
-            actor = Actor(env, policy, weights, actor_id=name, seed=seed, location=link.location or None)
+            actor = Actor(env, policy, weights, actor_id=name, seed=seed, location=link.location or None,
+                          noise_exponent=config.dmpo.exploration_noise_exponent)
         link.state = "acting"
         actor.run(link.sink, stop, max_episodes=max_episodes)
     finally:

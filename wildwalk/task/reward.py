@@ -19,6 +19,11 @@ the tilt is the orientation estimate's. Walking upright is paid in full; a sitti
 below its torso, and a dive is past 30° before it is fast. Both inputs are sensor-derived: the same code runs on
 the real OP3.
 
+The fall penalty (``TaskConfig.fall_penalty``, charged by the env on the step whose IMU tilt ends the episode) is
+not one of the paper's three terms: termination alone costs only the reward the episode would still have earned.
+It is there for agents that learn to lunge — stumble forward fast for a second and fall, which pays more per step
+than standing while it lasts. It is as sensor-derived as the termination itself.
+
 Why these weights (defaults in :class:`wildwalk.task.config.TaskConfig`):
 
 - ``w_velocity = 1.5`` per m/s, clipped at 0.5 m/s. An OP3 walking briskly, 0.2-0.3 m/s (roughly half its

@@ -292,7 +292,8 @@ class InlineRunner:
         t = self.config.train
         env = build_env(self.config, seed=t.seed * 1000 + index)
         actor = Actor(env, self._make_policy(), self.weights, actor_id=index, seed=t.seed * 1000 + index,
-                      location=t.location or getattr(env.unwrapped, "location", None))
+                      location=t.location or getattr(env.unwrapped, "location", None),
+                      noise_exponent=self.config.dmpo.exploration_noise_exponent)
         try:
             while not self._abort.is_set():
                 # Evaluation first: an evaluation that falls due with the last training episode still runs, so

@@ -52,6 +52,7 @@ class DMPOPolicy:
         if deterministic:
             noise = np.zeros(self._action_dim, np.float32)
         else:
-            gen = rng if isinstance(rng, np.random.Generator) else np.random.default_rng(rng)
+            # a generator, or anything with its standard_normal (wildwalk.exploration.ColoredNoise), or a seed
+            gen = rng if hasattr(rng, "standard_normal") else np.random.default_rng(rng)
             noise = gen.standard_normal(self._action_dim, dtype=np.float32)
         return np.asarray(self._act(self._params, obs, noise), dtype=np.float32)

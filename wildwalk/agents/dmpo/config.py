@@ -57,6 +57,9 @@ class DMPOConfig:
     critic_hidden: tuple[int, ...] = (512, 512, 256)
     init_policy_std: float = 0.5  # the policy's standard deviation at initialisation (zero pre-activation)
     min_policy_std: float = 1e-6
+    # Exploration noise of the acting policy, per episode: power spectrum ∝ 1/f^exponent. 0 is the paper's white
+    # (i.i.d.) Gaussian; 1 is pink noise, temporally correlated (wildwalk.exploration says why).
+    exploration_noise_exponent: float = 0.0
 
     def __post_init__(self) -> None:
         for name in ("encoder_channels", "policy_hidden", "critic_hidden"):  # lists from JSON -> tuples
@@ -76,6 +79,9 @@ class DMPOConfig:
                      "num_samples", "encoder_res_blocks", "encoder_embedding", "encoder_stem_factor"):
             if not isinstance(getattr(self, name), int):
                 raise ConfigError(name, getattr(self, name), "a positive integer")
+        e = self.exploration_noise_exponent
+        if isinstance(e, bool) or not isinstance(e, (int, float)) or not 0.0 <= e <= 2.0:
+            raise ConfigError("exploration_noise_exponent", e, "a number in [0, 2] (0 white, 1 pink, 2 red)")
         if not 0.0 < self.discount <= 1.0:
             raise ConfigError("discount", self.discount, "a number in (0, 1]")
         if not isinstance(self.num_atoms, int) or self.num_atoms < 2:

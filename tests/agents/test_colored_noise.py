@@ -1,0 +1,72 @@
+"""Colored exploration noise: unit variance per step, correlated across steps for pink, white for exponent 0, a
+fresh draw per episode, and reproducible per actor seed; deterministic (evaluation) actions use none."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from wildwalk.exploration import ColoredNoise
+
+
+def _sequence(noise: ColoredNoise, steps: int) -> np.ndarray:
+    return np.stack([noise.standard_normal(noise.action_dim, dtype=np.float32) for _ in range(steps)])
+
+
+def _lag1(x: np.ndarray) -> float:
+    return float(np.mean([np.corrcoef(x[:-1, i], x[1:, i])[0, 1] for i in range(x.shape[1])]))
+
+
+def test_pink_noise_is_unit_variance_and_correlated_in_time_white_is_not():
+    pink = ColoredNoise(1.0, 20, np.random.default_rng(0))
+    white = ColoredNoise(0.0, 20, np.random.default_rng(0))
+    pink.new_episode()
+    white.new_episode()
+    p, w = _sequence(pink, 1000), _sequence(white, 1000)
+    assert p.shape == (1000, 20) and p.dtype == np.float32
+    assert np.std(p) == pytest.approx(1.0, abs=0.15) and np.std(w) == pytest.approx(1.0, abs=0.05)
+    assert _lag1(p) > 0.4  # neighbouring steps move together ...
+    assert abs(_lag1(w)) < 0.05  # ... white noise does not
+
+
+def test_each_episode_draws_new_noise_and_a_seed_reproduces_it():
+    a = ColoredNoise(1.0, 4, np.random.default_rng(7), chunk_steps=50)
+    b = ColoredNoise(1.0, 4, np.random.default_rng(7), chunk_steps=50)
+    a.new_episode()
+    b.new_episode()
+    first_a, first_b = _sequence(a, 30), _sequence(b, 30)
+    np.testing.assert_array_equal(first_a, first_b)
+    a.new_episode()
+    assert not np.allclose(_sequence(a, 30), first_a)
+    assert _sequence(b, 60).shape == (60, 4)  # past the chunk: a new chunk is drawn, never an error
+    with pytest.raises(ValueError, match="4 action dimensions"):
+        b.standard_normal(3)
+    with pytest.raises(ValueError):
+        ColoredNoise(3.0, 4, np.random.default_rng(0))
+
+
+def test_actor_explores_with_pink_noise_but_evaluates_without_noise():
+    import gymnasium
+
+    from wildwalk.actor import Actor
+    from wildwalk.agents.dmpo.agent import DMPOAgent
+    from wildwalk.agents.dmpo.config import DMPOConfig
+
+    env = gymnasium.wrappers.TransformObservation(
+        gymnasium.wrappers.RescaleAction(gymnasium.make("Pendulum-v1", max_episode_steps=200), -1.0, 1.0),
+        lambda o: {"proprio": np.asarray(o, np.float32)},
+        gymnasium.spaces.Dict({"proprio": gymnasium.spaces.Box(-np.inf, np.inf, (3,), np.float32)}),
+    )
+    agent = DMPOAgent(DMPOConfig(policy_hidden=(8,), critic_hidden=(8,), init_policy_std=0.5),
+                      env.observation_space, env.action_space, seed=0)
+    pink = Actor(env, agent.make_policy(), None, seed=1, noise_exponent=1.0)
+    white = Actor(env, agent.make_policy(), None, seed=1)
+    lag = {}
+    for name, actor in (("pink", pink), ("white", white)):
+        ep = actor.run_episode()
+        mean = ep.actions.mean()
+        lag[name] = float(np.corrcoef(ep.actions[:-1, 0] - mean, ep.actions[1:, 0] - mean)[0, 1])
+    assert lag["pink"] > lag["white"] + 0.2
+    a, b = pink.run_episode(deterministic=True), white.run_episode(deterministic=True)
+    assert len(a) == len(b) == 200
+    env.close()
