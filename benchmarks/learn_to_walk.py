@@ -354,7 +354,10 @@ def main(argv: list[str] | None = None) -> int:
             p.error(f"{args.run_dir} holds a {cfg['train']['agent']} run, not {args.agent}")
     cmd = wildwalk_cmd() + ["train", "--agent", args.agent, "--steps", str(steps), "--run-dir", str(args.run_dir),
                             "--quiet", "--eval-every-steps", str(args.eval_every_steps),
-                            "--eval-episodes", str(args.eval_episodes)]
+                            "--eval-episodes", str(args.eval_episodes),
+                            # the milestones come from periodic evaluation episodes, which the one-machine runner
+                            # runs (Ray actors do not); actor threads there still give several robots (--actors N)
+                            "--runner", "inline"]
     if resume:
         cmd.append("--resume")
     cmd += extra

@@ -107,3 +107,13 @@ def test_pretrained_policy_is_copied_into_a_run_dir_and_evaluated(exported, tmp_
 def test_eval_needs_a_run_dir_or_a_pretrained_name(capsys):
     assert main(["eval", "--episodes", "1"]) == 2
     assert "give --run-dir RUN, or --pretrained NAME" in capsys.readouterr().err
+
+
+def test_show_with_a_policy_draws_its_walk(exported, tmp_path, capsys):
+    import imageio.v2 as imageio
+
+    out = tmp_path / "walk.png"
+    assert main(["show", "--run-dir", str(exported), "--seconds", "2", "--out", str(out)]) == 0
+    assert "wrote" in capsys.readouterr().out
+    image = imageio.imread(out)
+    assert image.ndim == 3 and image.shape[0] > 300 and image.std() > 10  # a real picture, not blank
