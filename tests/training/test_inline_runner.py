@@ -39,6 +39,8 @@ def test_short_run_fills_the_run_directory_contract(tmp_path, capsys):
         assert r["sgd_steps"] <= 0.25 * r["env_steps"]
     assert [r["env_steps"] for r in train] == list(np.cumsum([r["episode_length"] for r in train]))
     assert evals and all(r["episode_length"] == 200 for r in evals)
+    # periodic evaluation runs on a robot of its own, never on a training actor's
+    assert {r["actor"] for r in evals} == {"eval"} and "eval" not in {r["actor"] for r in train}
     assert learner and "critic_loss" in learner[-1] and learner[-1]["sgd_steps_per_s"] >= 0
     assert list(run_dir.glob("events.out.tfevents.*"))
 

@@ -68,6 +68,10 @@ class RunPaths:
 _ENV_OWNED_SIM_FIELDS = ("location", "context", "camera")
 
 
+# The periodic evaluation's robot is seeded seed·1000 + this; training actors use seed·1000 + 0, 1, 2, ...
+EVAL_ROBOT_SEED_OFFSET = 999
+
+
 def build_env(config: RunConfig, seed: int, context: str | None = None):
     """The run's environment; on the OP3 court with the run's task and simulator settings."""
     t = config.train
@@ -294,13 +298,22 @@ class InlineRunner:
         actor = Actor(env, self._make_policy(), self.weights, actor_id=index, seed=t.seed * 1000 + index,
                       location=t.location or getattr(env.unwrapped, "location", None),
                       noise_exponent=self.config.dmpo.exploration_noise_exponent)
+        evaluator = None
         try:
             while not self._abort.is_set():
                 # Evaluation first: an evaluation that falls due with the last training episode still runs, so
-                # every run ends with the evaluation of the policy it trained up to then.
+                # every run ends with the evaluation of the policy it trained up to then. It runs on a robot of its
+                # own (another seed: another sensor-bias draw, start and textures) that never trains: a policy
+                # that only works on the robots it trained on shows as such, and the training robots' reset-free
+                # episodes are not interrupted by evaluation get-ups.
                 if index == 0 and self._eval_due():
+                    if evaluator is None:
+                        seed = t.seed * 1000 + EVAL_ROBOT_SEED_OFFSET
+                        eval_env = build_env(self.config, seed=seed)
+                        evaluator = Actor(eval_env, self._make_policy(), self.weights, actor_id="eval", seed=seed,
+                                          location=t.location or getattr(eval_env.unwrapped, "location", None))
                     for _ in range(t.eval_episodes):
-                        self._collect(actor.run_episode(deterministic=True, stop=self._abort), evaluation=True)
+                        self._collect(evaluator.run_episode(deterministic=True, stop=self._abort), evaluation=True)
                     continue
                 if self._collect_done.is_set():
                     break
@@ -311,6 +324,8 @@ class InlineRunner:
             self._errors.append(exc)
         finally:
             env.close()
+            if evaluator is not None:
+                evaluator.env.close()
 
     def _make_policy(self):
         with self._learner_lock:
