@@ -364,7 +364,8 @@ def main(argv: list[str] | None = None) -> int:
     args.run_dir.mkdir(parents=True, exist_ok=True)
     log = (args.run_dir / "learn_to_walk.log").open("a")
     print(("resuming" if resume else "starting") + ": " + " ".join(cmd), flush=True)
-    proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT)
+    # its own session: Ctrl-C in the terminal reaches this script only, which forwards exactly one SIGTERM
+    proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
     stopped_early = False
     interrupted = []
 

@@ -30,3 +30,24 @@ def test_sigterm_inside_a_learner_step_still_checkpoints(tmp_path):
     assert summary["interrupted"]
     state, _ = CheckpointDir(tmp_path / "run" / "checkpoints").load_latest()
     assert state["counters"]["sgd_steps"] == summary["sgd_steps"] == learner.sgd_steps >= 5
+
+
+def test_a_signal_delivered_twice_at_once_still_checkpoints(tmp_path):
+    """Ctrl-C reaches the run and the wrapper that forwards it: two signals within a moment are one request."""
+    runner = InlineRunner(tiny_config(steps=100_000), tmp_path / "run", quiet=True)
+    learner = runner.agent.learner
+    jitted, calls = learner._step, []
+
+    def step_then_two_signals(state, batch):
+        out = jitted(state, batch)
+        calls.append(1)
+        if len(calls) == 5:
+            os.kill(os.getpid(), signal.SIGINT)
+            os.kill(os.getpid(), signal.SIGTERM)
+        return out
+
+    learner._step = step_then_two_signals
+    summary = runner.run()
+    assert summary["interrupted"]
+    state, _ = CheckpointDir(tmp_path / "run" / "checkpoints").load_latest()
+    assert state["counters"]["sgd_steps"] == summary["sgd_steps"] == learner.sgd_steps >= 5

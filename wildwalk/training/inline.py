@@ -68,6 +68,9 @@ class RunPaths:
 _ENV_OWNED_SIM_FIELDS = ("location", "context", "camera")
 
 
+# A second stop signal this soon after the first is the same request delivered twice (see _defer_stop_signals).
+DUPLICATE_SIGNAL_S = 2.0
+
 # The periodic evaluation's robot is seeded seed·1000 + this; training actors use seed·1000 + 0, 1, 2, ...
 EVAL_ROBOT_SEED_OFFSET = 999
 
@@ -409,13 +412,19 @@ class InlineRunner:
         Raised as KeyboardInterrupt at an arbitrary bytecode, a signal could land after the jitted step had
         consumed (donated) the old train state but before the new one was kept: the final checkpoint then had
         nothing to save ("Array has been deleted") and the run lost everything since its last periodic checkpoint.
-        A second signal stops at once. Returns the handlers to restore (none outside the main thread)."""
+        A second signal stops at once — unless it comes within ``DUPLICATE_SIGNAL_S`` of the first: Ctrl-C in a
+        terminal signals every process of the foreground group, so a wrapper that forwards it (as
+        ``benchmarks/learn_to_walk.py`` does) delivers it twice at once, and the run must still checkpoint.
+        Returns the handlers to restore (none outside the main thread)."""
         if threading.current_thread() is not threading.main_thread():
             return {}
+        first: list[float] = []
 
         def request_stop(signum, frame):
-            if self._stop_requested.is_set():
+            if self._stop_requested.is_set() and (not first or time.monotonic() - first[0] > DUPLICATE_SIGNAL_S):
                 raise KeyboardInterrupt
+            if not first:
+                first.append(time.monotonic())
             self._stop_requested.set()
 
         return {sig: signal.signal(sig, request_stop) for sig in (signal.SIGINT, signal.SIGTERM)}
