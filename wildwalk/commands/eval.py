@@ -12,6 +12,7 @@ import json
 import time
 from pathlib import Path
 
+from wildwalk.commands.policy_source import add_policy_source, resolve_policy_source
 from wildwalk.errors import WildwalkError
 
 
@@ -27,26 +28,6 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--all-contexts", action="store_true",
                         help="evaluate in every context (wildwalk.eval.contexts) and write Table 2 as "
                              "RUN/eval/table2.md and RUN/eval/table2.json")
-
-
-def add_policy_source(parser, what: str) -> None:
-    """--run-dir RUN, or --pretrained NAME (a policy shipped in wildwalk.pretrained, copied into --run-dir or
-    runs/pretrained-NAME first): shared by the commands that run a trained policy."""
-    parser.add_argument("--run-dir", type=Path, default=None, help=f"the run whose latest policy to {what}")
-    parser.add_argument("--pretrained", default=None, metavar="NAME",
-                        help="a policy shipped with wildwalk instead of a run of yours (e.g. blind); copied into "
-                             "--run-dir, default runs/pretrained-NAME")
-
-
-def resolve_policy_source(args) -> Path:
-    if args.pretrained is None:
-        if args.run_dir is None:
-            raise WildwalkError("give --run-dir RUN, or --pretrained NAME for a policy shipped with wildwalk")
-        return args.run_dir
-    from wildwalk.pretrained import materialise
-
-    args.run_dir = materialise(args.pretrained, args.run_dir)
-    return args.run_dir
 
 
 def evaluate(run_dir: Path, context: str | None, episodes: int, seed: int) -> dict:

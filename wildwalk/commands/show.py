@@ -22,7 +22,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--seed", type=int, default=0, help="seed for textures, light and start pose")
     parser.add_argument("--episodes", type=int, default=1, help="draw this many episodes and show the last")
     parser.add_argument("--out", required=True, help="PNG file to write")
-    from wildwalk.commands.eval import add_policy_source
+    from wildwalk.commands.policy_source import add_policy_source
 
     add_policy_source(parser, "show walking (its path is drawn on the court)")
     parser.add_argument("--seconds", type=float, default=20.0, help="with a policy: how long it walks (default: 20)")
@@ -93,7 +93,7 @@ def run(args: argparse.Namespace) -> int:
 
 def _walk(args: argparse.Namespace):
     """Run the policy's mean action for ``--seconds`` in the run's simulated court; (true xy path, env, caption)."""
-    from wildwalk.commands.eval import resolve_policy_source
+    from wildwalk.commands.policy_source import resolve_policy_source
     from wildwalk.config import RunConfig
     from wildwalk.errors import WildwalkError
     from wildwalk.training.inline import build_env

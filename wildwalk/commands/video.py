@@ -6,7 +6,7 @@ import argparse
 import json
 from pathlib import Path
 
-from wildwalk.commands.eval import add_policy_source, resolve_policy_source
+from wildwalk.commands.policy_source import add_policy_source, resolve_policy_source
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
