@@ -126,3 +126,32 @@ def test_fall_penalty_is_charged_once_on_the_step_that_ends_the_episode():
     assert len(free) == len(charged)
     np.testing.assert_allclose(charged[:-1], free[:-1])
     assert charged[-1] == pytest.approx(free[-1] - 5.0)
+
+
+def test_stance_gated_upright_pays_standing_and_not_sitting(make_frame):
+    """With ``stance_gates_upright`` a seated robot, upright torso and all, earns nothing for being upright."""
+    gated = CFG.replace(stance_gates_upright=True)
+    est = VelocityEstimator(DT)
+    est.reset(make_frame(0.0, joint_pos=WALK_READY))
+    standing = est.support_height
+    est.update(make_frame(DT, joint_pos=sitting_pose()), 0.0)
+    sitting = est.support_height
+    up_z = math.cos(math.radians(10))
+    assert R.reward_terms(0.0, up_z, 0.0, CFG, sitting).upright > 0.9  # the paper's term: orientation only
+    assert R.reward_terms(0.0, up_z, 0.0, gated, sitting).upright == 0.0
+    assert R.reward_terms(0.0, up_z, 0.0, gated, standing).upright == R.reward_terms(0.0, up_z, 0.0, CFG).upright
+
+
+def test_stance_gated_upright_leaves_a_standing_robot_in_simulation_alone():
+    rewards = []
+    for flag in (False, True):
+        env = OP3CourtEnv(agent="blind", seed=0, config=TaskConfig(stance_gates_upright=flag))
+        try:
+            env.reset(seed=0)
+            rows, fell = _run(env, [np.zeros(20)] * 40)
+        finally:
+            env.close()
+        assert not fell
+        rewards.append(rows[:, 0])
+    np.testing.assert_allclose(rewards[1], rewards[0])
+    assert rewards[1].mean() > 0.9 * CFG.w_upright

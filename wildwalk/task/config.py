@@ -46,6 +46,7 @@ class TaskConfig:
     stance_zero_height: float = 0.16  # m
     gate_full_tilt: float = math.radians(20.0)
     gate_zero_tilt: float = math.radians(35.0)
+    stance_gates_upright: bool = False  # True: the upright term is also scaled by the stance ramp (sitting pays 0)
 
     # --- termination and fall detection ---
     max_inclination: float = math.radians(60.0)  # torso tilt from vertical that ends an episode (= ROBOTIS's 60°)
@@ -111,6 +112,8 @@ class TaskConfig:
         if not self.gate_full_tilt < self.gate_zero_tilt < math.pi / 2:
             raise ConfigError("gate_zero_tilt", self.gate_zero_tilt,
                               f"radians in (gate_full_tilt={self.gate_full_tilt:.3f}, π/2)")
+        if not isinstance(self.stance_gates_upright, bool):
+            raise ConfigError("stance_gates_upright", self.stance_gates_upright, "true | false")
         if self.reset_mode not in RESET_MODES:
             raise ConfigError("reset_mode", self.reset_mode, " | ".join(RESET_MODES))
 

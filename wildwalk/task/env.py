@@ -213,7 +213,7 @@ class OP3CourtEnv(gymnasium.Env):
         # the speed paid is the mean over the last 0.5 s: net motion, not sway. See wildwalk.task.reward.
         gate = reward_fns.velocity_gate(self._velocity.support_height, inclination(clean.orientation), self.config)
         paid_speed = self._paid_speed.update(gate * float(velocity[0]))
-        terms = reward_fns.reward_terms(paid_speed, uz, delta, self.config)
+        terms = reward_fns.reward_terms(paid_speed, uz, delta, self.config, self._velocity.support_height)
         reward = reward_fns.combine(terms, self.config) if fault is None else 0.0
         terminated = fault is None and termination.terminated(uz, self.config)
         if terminated:

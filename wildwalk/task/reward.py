@@ -24,6 +24,13 @@ not one of the paper's three terms: termination alone costs only the reward the 
 It is there for agents that learn to lunge — stumble forward fast for a second and fall, which pays more per step
 than standing while it lasts. It is as sensor-derived as the termination itself.
 
+Sitting is not a fall (the torso can stay within 60° of vertical with the robot on its bottom), so the upright
+term alone pays a seated robot almost as much as a standing one, and a run that found the floor stayed there:
+pink-e's final policy sat on the open floor for whole episodes (support height 0.04 m, tilt 38°, no fall, the
+upright term its only income; docs/learning.md). ``TaskConfig.stance_gates_upright`` scales the upright term by
+the same stance ramp as the velocity gate, so only standing on its feet pays for being upright. Off by default:
+the paper's upright term is the orientation alone.
+
 Why these weights (defaults in :class:`wildwalk.task.config.TaskConfig`):
 
 - ``w_velocity = 1.5`` per m/s, clipped at 0.5 m/s. An OP3 walking briskly, 0.2-0.3 m/s (roughly half its
@@ -103,15 +110,20 @@ def _ramp(x: float, zero: float, full: float) -> float:
     return float(min(max((x - zero) / (full - zero), 0.0), 1.0))
 
 
+def stance(support_height: float, config: TaskConfig) -> float:
+    """How plausibly a foot stands on the ground under the torso, in [0, 1]: 0 at ``stance_zero_height`` (sitting),
+    1 from ``stance_full_height`` (walk-ready is 0.245 m). ``support_height`` is sensor-derived (FK, orientation)."""
+    return _ramp(support_height, config.stance_zero_height, config.stance_full_height)
+
+
 def velocity_gate(support_height: float, inclination: float, config: TaskConfig) -> float:
     """How much of this step's estimated velocity counts, in [0, 1]: 1 while the robot can be on its feet, 0 when
     the no-slip estimate cannot be trusted as walking (module docstring, "Why the gate").
 
     ``support_height``: the lowest sole point's depth below the torso by forward kinematics (m);
     ``inclination``: the torso's tilt from vertical by the orientation estimate (rad). Both are sensor-derived."""
-    stance = _ramp(support_height, config.stance_zero_height, config.stance_full_height)
     tilt = _ramp(inclination, config.gate_zero_tilt, config.gate_full_tilt)
-    return stance * tilt
+    return stance(support_height, config) * tilt
 
 
 def upright_term(up_z: float, max_inclination: float) -> float:
@@ -125,10 +137,16 @@ def turning_term(heading_change: float) -> float:
     return float(1.0 - math.cos(heading_change))
 
 
-def reward_terms(forward_velocity: float, up_z: float, heading_change: float, config: TaskConfig) -> RewardTerms:
+def reward_terms(forward_velocity: float, up_z: float, heading_change: float, config: TaskConfig,
+                 support_height: float = math.inf) -> RewardTerms:
+    """The three terms. With ``config.stance_gates_upright`` the upright term is also scaled by :func:`stance`
+    (``support_height`` in m; the default, infinitely deep, means "on its feet")."""
+    upright = upright_term(up_z, config.max_inclination)
+    if config.stance_gates_upright:
+        upright *= stance(support_height, config)
     return RewardTerms(
         velocity=velocity_term(forward_velocity, config.max_reward_speed),
-        upright=upright_term(up_z, config.max_inclination),
+        upright=upright,
         turning=turning_term(heading_change),
     )
 
