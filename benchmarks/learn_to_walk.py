@@ -62,22 +62,26 @@ def read_rows(run_dir: Path) -> list[dict]:
 
 
 def cumulative_experiment_time(rows: list[dict]) -> list[float | None]:
-    """The run's experiment time (s) at each episode row, continued across resumes.
+    """The run's experiment time (s) at each training episode row: the robot time of all its actors so far.
 
-    Each ``wildwalk train`` process starts its env's experiment clock at zero, so after a ``--resume`` the rows'
-    ``experiment_time`` starts again from 0; here every drop is treated as a restart and the earlier segment's
-    last value is carried over."""
-    out, offset, last = [], 0.0, None
+    Each actor (robot) keeps its own experiment clock (``experiment_time`` in its rows, counting get-ups and pauses
+    between episodes), and each ``wildwalk train`` process starts every clock at zero, so after a ``--resume`` an
+    actor's rows start again from 0. Per actor, every drop is treated as a restart and the earlier segment's last
+    value is carried over; the run's figure is the sum over actors — what one robot would have needed — so that
+    runs with different numbers of actors compare. Evaluation rows (their own held-out robot) count no time."""
+    out: list[float | None] = []
+    offset: dict[object, float] = defaultdict(float)
+    last: dict[object, float] = {}
     for r in rows:
         t = r.get("experiment_time")
-        if t is None or "episode_length" not in r:
+        if t is None or "episode_length" not in r or r.get("eval"):
             out.append(None)
             continue
-        t = float(t)
-        if last is not None and t + 1e-6 < last:
-            offset += last
-        last = t
-        out.append(offset + t)
+        actor, t = r.get("actor"), float(t)
+        if actor in last and t + 1e-6 < last[actor]:
+            offset[actor] += last[actor]
+        last[actor] = t
+        out.append(sum(offset.values()) + sum(last.values()))
     return out
 
 
@@ -85,9 +89,11 @@ def evaluations(rows: list[dict], max_episode_steps: int) -> list[dict]:
     """Periodic evaluation rows grouped by the env-step count they were taken at, summarised."""
     exp = cumulative_experiment_time(rows)
     groups: dict[int, list[tuple[dict, float | None]]] = defaultdict(list)
+    so_far = None  # the experiment time of the training episodes logged before this evaluation
     for r, t in zip(rows, exp):
+        so_far = t if t is not None else so_far
         if r.get("eval") is True and "episode_length" in r:
-            groups[int(r["env_steps"])].append((r, t))
+            groups[int(r["env_steps"])].append((r, so_far))
     out = []
     for steps in sorted(groups):
         eps = [r for r, _ in groups[steps]]
