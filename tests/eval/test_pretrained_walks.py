@@ -1,0 +1,30 @@
+"""The blind policy shipped in ``wildwalk/pretrained/`` walks in the simulated court: what a new user watches first.
+
+This is the learning result of issue 9 in test form: a policy trained with ``wildwalk train`` (provenance.json says
+which run and how it evaluated) is evaluated with ``wildwalk eval``'s own code on the real MuJoCo court, on a seed
+it was neither trained nor selected on. A policy that stands (e.g. weights that failed to load, or a broken action
+path) walks 0 m and fails; one that only lunges and falls covers little distance and fails too.
+"""
+
+from __future__ import annotations
+
+import json
+
+import wildwalk.pretrained as pretrained
+from wildwalk.commands.eval import evaluate
+
+NAME = "blind-walk"
+
+
+def test_a_walking_blind_policy_is_shipped_with_its_provenance():
+    assert NAME in pretrained.names()
+    provenance = json.loads((pretrained.source(NAME) / "provenance.json").read_text())
+    assert provenance["evaluation"]["forward_speed_mean"] >= 0.1
+    assert provenance["evaluation"]["falls_per_minute"] <= 1.0
+
+
+def test_the_shipped_blind_policy_walks_in_the_simulated_court(tmp_path):
+    run_dir = pretrained.materialise(NAME, tmp_path / "run")
+    summary = evaluate(run_dir, "nominal", episodes=2, seed=2468)
+    assert summary["forward_speed_mean"] > 0.05  # m/s, true speed along the true heading over all steps
+    assert summary["distance_mean"] > 2.0  # m of path per 50 s episode
