@@ -48,3 +48,14 @@ def test_experiment_time_is_continued_across_resume(tmp_path):
     assert len(times) == 10
     assert all(b > a for a, b in zip(times, times[1:])), times  # no drop back to 0 at the resume
     assert abs(times[-1] - 200 * 0.05) < 1e-6  # 200 steps of 50 ms in all
+
+
+def test_raising_the_ratio_on_resume_with_waiting_actors_says_what_they_wait_for(tmp_path, capsys):
+    run = tmp_path / "run"
+    InlineRunner(_config(100), run, quiet=True).run()  # ratio 0.25: 25 SGD steps for 100 env steps
+    capsys.readouterr()
+    resumed = _config(120).replace("replay", sgd_per_env_step=1.0)
+    InlineRunner(resumed, run, resume=True, quiet=True).run()
+    out = capsys.readouterr().err  # progress and log lines go to stderr
+    assert "the learner owes 75 SGD steps" in out
+    assert "actors wait" in out

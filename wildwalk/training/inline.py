@@ -344,6 +344,14 @@ class InlineRunner:
             self.progress.log(f"resumed {self.paths.root}: {self.limiter.env_steps:,} env steps from "
                               f"{len(self.store)} episode files, {self.limiter.sgd_steps:,} SGD steps from the "
                               "last checkpoint")
+            owed = self.limiter.allowed_sgd_steps() - self.limiter.sgd_steps
+            if self.limiter.actors_wait and owed > 0:
+                # The ratio is over the whole run: raising it on resume makes the actors wait at once, and the
+                # learner then trains on a replay that does not change (it overfitted within minutes: tele-g,
+                # docs/learning.md). Said here so that nobody mistakes the pause for a hang.
+                self.progress.log(f"the learner owes {owed:,} SGD steps ({float(self.limiter.ratio):g} per env step "
+                                  f"x {self.limiter.env_steps:,} env steps, {self.limiter.sgd_steps:,} taken): the "
+                                  "actors wait until it has taken them, on the replay as it stands")
         if self.limiter.env_steps >= t.steps:
             self._collect_done.set()
         threads = [threading.Thread(target=self._actor_loop, args=(i,), name=f"actor-{i}", daemon=True)
