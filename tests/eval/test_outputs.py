@@ -60,7 +60,9 @@ def test_per_robot_curves_show_downtime_as_gaps(tiny_run, tmp_path):
     robots = per_robot(kept)
     assert len(robots[second]["time"]) >= 2
     assert np.array_equal(robots[first]["down"], base[first]["down"])
-    assert robots[second]["down"].sum() == base[second]["down"].sum() + 1 and robots[second]["down"][1]
+    expected = base[second]["down"].copy()
+    expected[1] = True  # the hour away shows before its second episode (already there if JIT compiling looked like one)
+    assert np.array_equal(robots[second]["down"], expected)
     # uptime comes from the robot's own experiment clock, which did not run while it was down ...
     assert np.array_equal(robots[second]["uptime"], base[second]["uptime"])
     assert np.all(np.diff(robots[second]["uptime"]) >= 0) and robots[second]["uptime"][-1] > 0
