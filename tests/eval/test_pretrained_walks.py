@@ -19,12 +19,14 @@ NAME = "blind-walk"
 def test_a_walking_blind_policy_is_shipped_with_its_provenance():
     assert NAME in pretrained.names()
     provenance = json.loads((pretrained.source(NAME) / "provenance.json").read_text())
-    assert provenance["evaluation"]["forward_speed_mean"] >= 0.1
+    assert provenance["evaluation"]["forward_speed_mean"] >= 0.1  # issue 9's bar (it recorded 0.276 m/s)
     assert provenance["evaluation"]["falls_per_minute"] <= 1.0
 
 
 def test_the_shipped_blind_policy_walks_in_the_simulated_court(tmp_path):
     run_dir = pretrained.materialise(NAME, tmp_path / "run")
     summary = evaluate(run_dir, "nominal", episodes=2, seed=2468)
-    assert summary["forward_speed_mean"] > 0.05  # m/s, true speed along the true heading over all steps
-    assert summary["distance_mean"] > 2.0  # m of path per 50 s episode
+    # Measured for the shipped policy: 0.31 m/s and 18.5 m on this seed, 0.29-0.34 m/s and 8-19 m on others;
+    # standing still gives 0 and 0, a lunge-and-fall policy a fraction of a metre.
+    assert summary["forward_speed_mean"] > 0.1  # m/s, true speed along the true heading over all steps
+    assert summary["distance_mean"] > 4.0  # m of path per 50 s episode
