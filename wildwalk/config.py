@@ -70,6 +70,7 @@ class TrainConfig:
     context: str | None = None  # the env's context for training episodes (None: the default)
     actors: int = 1  # actor threads, each with its own env (one machine)
     checkpoint_interval_s: float = 300.0  # the learner's full state at most this long apart (and at exit)
+    keep_checkpoints: int = 3  # the newest this many checkpoints are kept; 0: all (to pick the best by evaluation)
     eval_every_steps: int = 20_000  # evaluation episodes (mean action) every this many env steps; 0: never
     eval_episodes: int = 1  # episodes per periodic evaluation
     log_every_s: float = 10.0  # learner diagnostics and throughput rows in metrics.jsonl / TensorBoard
@@ -84,6 +85,7 @@ class TrainConfig:
         _int_at_least(self, "actors", 1)
         _int_at_least(self, "eval_every_steps", 0)
         _int_at_least(self, "eval_episodes", 1)
+        _int_at_least(self, "keep_checkpoints", 0)
         if isinstance(self.seed, bool) or not isinstance(self.seed, int):
             raise ConfigError("seed", self.seed, "an integer")
         for name in ("checkpoint_interval_s", "log_every_s"):

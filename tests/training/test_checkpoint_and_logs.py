@@ -32,6 +32,25 @@ def test_checkpoints_keep_newest_and_fall_back_past_a_damaged_one(tmp_path):
     assert not list(tmp_path.glob(".tmp-*"))
 
 
+def test_keep_zero_keeps_every_checkpoint_and_the_runner_passes_it_on(tmp_path):
+    ckpts = CheckpointDir(tmp_path / "all", keep=0)
+    for step in (10, 20, 30, 40):
+        ckpts.save(state(step), step)
+    assert [int(p.name[5:15]) for p in ckpts.paths()] == [10, 20, 30, 40]
+    from wildwalk.config import RunConfig
+    from wildwalk.errors import ConfigError
+
+    assert RunConfig().train.keep_checkpoints == 3
+    assert RunConfig().replace("train", keep_checkpoints=0).train.keep_checkpoints == 0
+    with pytest.raises(ConfigError, match="keep_checkpoints"):
+        RunConfig().replace("train", keep_checkpoints=-1)
+    from wildwalk.training.inline import InlineRunner
+
+    config = RunConfig().replace("train", env="gym:Pendulum-v1", keep_checkpoints=0, eval_every_steps=0)
+    config = config.replace("dmpo", policy_hidden=(8,), critic_hidden=(8,), num_atoms=5, num_samples=2)
+    assert InlineRunner(config, tmp_path / "run", quiet=True).checkpoints.keep == 0
+
+
 def test_metrics_rows_are_valid_json_with_nonfinite_as_null(tmp_path):
     logger = MetricsLogger(tmp_path)
     logger.write({"env_steps": np.int64(5), "episode_return": np.float32(1.5), "loss": float("nan"), "eval": False},

@@ -31,7 +31,11 @@ class CorruptCheckpointWarning(UserWarning):
 
 
 class CheckpointDir:
-    """``RUN/checkpoints/ckpt-<sgd steps>.msgpack``; keeps the newest ``keep`` files."""
+    """``RUN/checkpoints/ckpt-<sgd steps>.msgpack``; keeps the newest ``keep`` files (0: every one).
+
+    Why keeping all can matter: successive checkpoints of one run evaluate very differently (a walker's 10-episode
+    evaluations went 0.175, 0.306, 0.139 m/s five minutes apart, docs/learning.md), so the policy worth shipping is
+    chosen by evaluating many of them afterwards. A blind checkpoint is ~5 MB: 12 an hour."""
 
     def __init__(self, directory: str | os.PathLike, keep: int = 3):
         self.directory = Path(directory)
@@ -46,9 +50,10 @@ class CheckpointDir:
     def save(self, state: dict[str, Any], step: int) -> Path:
         path = self.directory / f"ckpt-{int(step):010d}.msgpack"
         atomic_write(path, serialization.msgpack_serialize(state))
-        for old in self.paths()[: -self.keep]:
-            if old != path:
-                old.unlink(missing_ok=True)
+        if self.keep > 0:
+            for old in self.paths()[: -self.keep]:
+                if old != path:
+                    old.unlink(missing_ok=True)
         return path
 
     def load_latest(self) -> tuple[dict[str, Any], Path] | None:

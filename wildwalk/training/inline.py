@@ -145,7 +145,7 @@ class InlineRunner:
         probe.close()
         self._learner_lock = threading.Lock()
         self.weights = LearnerWeights(self.agent.learner, self._learner_lock)
-        self.checkpoints = CheckpointDir(self.paths.checkpoints)
+        self.checkpoints = CheckpointDir(self.paths.checkpoints, keep=config.train.keep_checkpoints)
 
         env_steps, sgd_steps, self._episodes, self._time_offset, self._experiment_offset = self._restore()
         self.limiter = RateLimiter(r.sgd_per_env_step, r.min_replay_steps, r.actors_wait, env_steps, sgd_steps)
