@@ -65,23 +65,30 @@ def cumulative_experiment_time(rows: list[dict]) -> list[float | None]:
     """The run's experiment time (s) at each training episode row: the robot time of all its actors so far.
 
     Each actor (robot) keeps its own experiment clock (``experiment_time`` in its rows, counting get-ups and pauses
-    between episodes), and each ``wildwalk train`` process starts every clock at zero, so after a ``--resume`` an
-    actor's rows start again from 0. Per actor, every drop is treated as a restart and the earlier segment's last
-    value is carried over; the run's figure is the sum over actors — what one robot would have needed — so that
-    runs with different numbers of actors compare. Evaluation rows (their own held-out robot) count no time."""
+    between episodes); its uptime, continued across the restarts of a ``--resume``, is
+    :func:`wildwalk.eval.figures.robot_uptime`'s. The run's figure is the sum over actors — what one robot would have
+    needed — so that runs with different numbers of actors compare. Evaluation rows (their own held-out robot)
+    count no time."""
+    import numpy as np
+
+    from wildwalk.eval.figures import robot_uptime
+
+    by_actor: dict[object, list[int]] = defaultdict(list)
+    for i, r in enumerate(rows):
+        if r.get("experiment_time") is not None and "episode_length" in r and not r.get("eval"):
+            by_actor[r.get("actor")].append(i)
+    uptime_at: dict[int, float] = {}
+    for indices in by_actor.values():
+        mine = [rows[i] for i in indices]
+        uptime_at.update(zip(indices, robot_uptime(mine, np.zeros(len(mine), bool)).tolist()))
     out: list[float | None] = []
-    offset: dict[object, float] = defaultdict(float)
-    last: dict[object, float] = {}
-    for r in rows:
-        t = r.get("experiment_time")
-        if t is None or "episode_length" not in r or r.get("eval"):
+    latest: dict[object, float] = {}
+    for i, r in enumerate(rows):
+        if i not in uptime_at:
             out.append(None)
             continue
-        actor, t = r.get("actor"), float(t)
-        if actor in last and t + 1e-6 < last[actor]:
-            offset[actor] += last[actor]
-        last[actor] = t
-        out.append(sum(offset.values()) + sum(last.values()))
+        latest[r.get("actor")] = uptime_at[i]
+        out.append(sum(latest.values()))
     return out
 
 

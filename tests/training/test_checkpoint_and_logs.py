@@ -6,7 +6,10 @@ import json
 import numpy as np
 import pytest
 
+from wildwalk.config import RunConfig
+from wildwalk.errors import ConfigError
 from wildwalk.training.checkpoint import CheckpointDir, CorruptCheckpointWarning
+from wildwalk.training.inline import InlineRunner
 from wildwalk.training.metrics import MetricsLogger, read_metrics
 from wildwalk.training.progress import TrainingProgress
 
@@ -37,15 +40,10 @@ def test_keep_zero_keeps_every_checkpoint_and_the_runner_passes_it_on(tmp_path):
     for step in (10, 20, 30, 40):
         ckpts.save(state(step), step)
     assert [int(p.name[5:15]) for p in ckpts.paths()] == [10, 20, 30, 40]
-    from wildwalk.config import RunConfig
-    from wildwalk.errors import ConfigError
-
     assert RunConfig().train.keep_checkpoints == 3
     assert RunConfig().replace("train", keep_checkpoints=0).train.keep_checkpoints == 0
     with pytest.raises(ConfigError, match="keep_checkpoints"):
         RunConfig().replace("train", keep_checkpoints=-1)
-    from wildwalk.training.inline import InlineRunner
-
     config = RunConfig().replace("train", env="gym:Pendulum-v1", keep_checkpoints=0, eval_every_steps=0)
     config = config.replace("dmpo", policy_hidden=(8,), critic_hidden=(8,), num_atoms=5, num_samples=2)
     assert InlineRunner(config, tmp_path / "run", quiet=True).checkpoints.keep == 0
