@@ -6,7 +6,7 @@ PYTHON ?= python3
 PY      = $(VENV)/bin/python
 STAMP   = $(VENV)/.installed
 
-.PHONY: install train test bench clean system-deps
+.PHONY: install train test bench clean system-deps mutation
 
 system-deps:
 	@bash scripts/install_system_deps.sh
@@ -32,3 +32,9 @@ bench: install
 
 clean:
 	rm -rf $(VENV) *.egg-info
+
+# Mutation score of the reward, estimator, learner losses, replay, validation and safety modules (not part of CI):
+# writes docs/mutation.md. Slow: minutes to hours, niced, one module at a time.
+mutation: install
+	$(PY) -m pip install --quiet -c requirements.lock -e '.[mutation]'
+	$(PY) scripts/mutation.py $(ARGS)

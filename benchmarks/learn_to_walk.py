@@ -8,13 +8,18 @@ also counts stand-ups and pauses between episodes — until the agent
 * **upright**: stays up for whole episodes (every evaluation episode at that point reaches the step limit unfallen);
 * **walk 0.1**: walks forward at >= 0.1 m/s (true speed along the true heading, mean over the evaluation's steps)
   with at most ``--max-falls-per-min`` falls per minute in those episodes (so falling forward does not count);
-* **walk 0.25**: the same at >= 0.25 m/s (issue 9's aim: within 300k steps blind, within 1M with vision).
+* **walk 0.25**: the same at >= 0.25 m/s (the aim: within 150k env steps blind, reset-free).
 
 Usage::
 
-    python benchmarks/learn_to_walk.py blind --steps 300000 --run-dir /work/runs/ltw-blind
-    python benchmarks/learn_to_walk.py vision --steps 1000000 --run-dir /work/runs/ltw-vision -- --batch-size 64
-    python benchmarks/learn_to_walk.py blind --run-dir /work/runs/blind-a --report-only   # analyse a run as it is
+    python benchmarks/learn_to_walk.py blind --steps 300000 --run-dir runs/ltw-blind
+    python benchmarks/learn_to_walk.py vision --steps 1000000 --run-dir runs/ltw-vision -- --batch-size 64
+    python benchmarks/learn_to_walk.py blind --run-dir runs/blind-a --report-only   # analyse a run as it is
+    python benchmarks/learn_to_walk.py blind --seeds 3 --steps 150000 --run-dir runs/rf -- --config experiments/X.json
+
+``--seeds N`` trains one run per seed, one after the other (one learning run at a time keeps throughput figures
+honest on a small machine), in ``RUN/seed-K``, and writes the milestones of every seed, their median and the worst
+seed to ``RUN/learn_to_walk_seeds.json`` with one PNG of every seed's evaluation curve: seeds are part of the result.
 
 Everything after ``--`` goes to ``wildwalk train`` unchanged (any ``--SETTING VALUE``). Resumable: run the same
 command again and training continues with ``wildwalk train --resume`` (the run's config.json keeps its settings);
@@ -45,20 +50,9 @@ THRESHOLDS = {"walk_0.1": 0.1, "walk_0.25": 0.25}
 
 # ----------------------------------------------------------------------------------------------------- analysis
 def read_rows(run_dir: Path) -> list[dict]:
-    path = run_dir / "metrics.jsonl"
-    rows = []
-    if not path.exists():
-        return rows
-    with path.open() as f:
-        for line in f:
-            line = line.strip()
-            if not line:
-                continue
-            try:
-                rows.append(json.loads(line))
-            except json.JSONDecodeError:  # a line being written right now
-                continue
-    return rows
+    from wildwalk.training.metrics import read_metrics  # the one reader: a line being written is skipped
+
+    return read_metrics(run_dir / "metrics.jsonl")
 
 
 def cumulative_experiment_time(rows: list[dict]) -> list[float | None]:
@@ -299,9 +293,11 @@ def wildwalk_cmd() -> list[str]:
     return [found] if found else [sys.executable, "-m", "wildwalk.cli"]
 
 
-def final_eval(run_dir: Path, episodes: int, seed: int) -> dict | None:
+def final_eval(run_dir: Path, episodes: int, seed: int, checkpoint: str | None = None) -> dict | None:
     cmd = wildwalk_cmd() + ["eval", "--run-dir", str(run_dir), "--episodes", str(episodes), "--context", "nominal",
                             "--seed", str(seed), "--json"]
+    if checkpoint is not None:
+        cmd += ["--checkpoint", checkpoint]
     proc = subprocess.run(cmd, capture_output=True, text=True)
     if proc.returncode != 0:
         print(proc.stderr[-2000:], file=sys.stderr)
@@ -314,35 +310,24 @@ def final_eval(run_dir: Path, episodes: int, seed: int) -> dict | None:
     return summary
 
 
-def main(argv: list[str] | None = None) -> int:
-    argv = list(sys.argv[1:] if argv is None else argv)
-    extra: list[str] = []
-    if "--" in argv:
-        i = argv.index("--")
-        argv, extra = argv[:i], argv[i + 1:]
-    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
-                                formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("agent", choices=("blind", "vision", "pose"))
-    p.add_argument("--steps", type=int, default=None,
-                   help="env steps in total (default: 300k blind and pose, 1M vision)")
-    p.add_argument("--run-dir", type=Path, required=True, help="the run (created, or continued if it exists)")
-    p.add_argument("--eval-every-steps", type=int, default=10_000, help="periodic evaluation (default: 10000)")
-    p.add_argument("--eval-episodes", type=int, default=2, help="episodes per periodic evaluation (default: 2)")
-    p.add_argument("--final-eval-episodes", type=int, default=10,
-                   help="closing `wildwalk eval` episodes, nominal court (0: none; default 10)")
-    p.add_argument("--max-falls-per-min", type=float, default=1.0, help="for the walking milestones (default: 1)")
-    p.add_argument("--stop-at", choices=("none", "upright", "walk_0.1", "walk_0.25"), default="none",
-                   help="stop training once this milestone is reached (default: train all --steps)")
-    p.add_argument("--poll-s", type=float, default=30.0, help="how often the report is refreshed (default: 30)")
-    p.add_argument("--bucket-steps", type=int, default=5000, help="training-curve resolution (default: 5000)")
-    p.add_argument("--out", type=Path, default=None, help="output prefix (default: RUN/learn_to_walk)")
-    p.add_argument("--report-only", action="store_true", help="analyse the run directory; train nothing")
-    args = p.parse_args(argv)
-    steps = args.steps or (1_000_000 if args.agent == "vision" else 300_000)
-    prefix = args.out or args.run_dir / "learn_to_walk"
+def parse_seeds(text: str | None) -> list[int] | None:
+    """``--seeds 3`` means seeds 0, 1, 2; ``--seeds 4,7`` means exactly those."""
+    if text is None:
+        return None
+    if "," in text:
+        return [int(v) for v in text.split(",") if v.strip()]
+    n = int(text)
+    if n < 1:
+        raise ValueError(f"--seeds must be >= 1 or a list like 0,1,2, got {text!r}")
+    return list(range(n))
+
+
+def drive_run(args, run_dir: Path, steps: int, extra: list[str]) -> dict:
+    """Train one run (or continue it) with periodic evaluations, refreshing its report; then the closing eval."""
+    prefix = (args.out if args.out and not args.seeds else run_dir / "learn_to_walk")
 
     def report() -> dict:
-        result = analyse(args.run_dir, args.max_falls_per_min, args.bucket_steps)
+        result = analyse(run_dir, args.max_falls_per_min, args.bucket_steps)
         result["target_steps"] = steps
         old = prefix.with_suffix(".json")
         if old.exists():  # keep an earlier closing evaluation unless this one replaces it
@@ -357,30 +342,29 @@ def main(argv: list[str] | None = None) -> int:
 
     if args.report_only:
         result = report()
-        print(summary_line(result))
-        return 0
-
-    resume = (args.run_dir / "config.json").exists()
+        if args.eval_checkpoints:
+            result["checkpoint_evals"] = evaluate_checkpoints(run_dir, args.eval_checkpoints, args.eval_seed,
+                                                              args.max_falls_per_min)
+            write(result, prefix)
+        return result
+    resume = (run_dir / "config.json").exists()
     if resume:
-        cfg = json.loads((args.run_dir / "config.json").read_text())
+        cfg = json.loads((run_dir / "config.json").read_text())
         if cfg.get("train", {}).get("agent") not in (None, args.agent):
-            p.error(f"{args.run_dir} holds a {cfg['train']['agent']} run, not {args.agent}")
-    cmd = wildwalk_cmd() + ["train", "--agent", args.agent, "--steps", str(steps), "--run-dir", str(args.run_dir),
+            raise SystemExit(f"{run_dir} holds a {cfg['train']['agent']} run, not {args.agent}")
+    cmd = wildwalk_cmd() + ["train", "--agent", args.agent, "--steps", str(steps), "--run-dir", str(run_dir),
                             "--quiet", "--eval-every-steps", str(args.eval_every_steps),
-                            "--eval-episodes", str(args.eval_episodes),
-                            # the milestones come from periodic evaluation episodes, which the one-machine runner
-                            # runs (Ray actors do not); actor threads there still give several robots (--actors N)
-                            "--runner", "inline"]
+                            "--eval-episodes", str(args.eval_episodes)]
     if resume:
         cmd.append("--resume")
     cmd += extra
-    args.run_dir.mkdir(parents=True, exist_ok=True)
-    log = (args.run_dir / "learn_to_walk.log").open("a")
+    run_dir.mkdir(parents=True, exist_ok=True)
+    log = (run_dir / "learn_to_walk.log").open("a")
     print(("resuming" if resume else "starting") + ": " + " ".join(cmd), flush=True)
     # its own session: Ctrl-C in the terminal reaches this script only, which forwards exactly one SIGTERM
     proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
     stopped_early = False
-    interrupted = []
+    interrupted: list[int] = []
 
     def forward(signum, frame):  # Ctrl-C / SIGTERM: let the run checkpoint, report, skip the closing eval
         if interrupted:  # a second signal: stop now
@@ -405,8 +389,12 @@ def main(argv: list[str] | None = None) -> int:
             proc.wait()
         log.close()
     result = report()
-    if args.final_eval_episodes > 0 and not interrupted and (args.run_dir / "checkpoints").exists():
-        result["final_eval"] = final_eval(args.run_dir, args.final_eval_episodes, seed=12345)
+    if args.final_eval_episodes > 0 and not interrupted and (run_dir / "checkpoints").exists():
+        result["final_eval"] = final_eval(run_dir, args.final_eval_episodes, seed=12345)
+        write(result, prefix)
+    if args.eval_checkpoints:
+        result["checkpoint_evals"] = evaluate_checkpoints(run_dir, args.eval_checkpoints, args.eval_seed,
+                                                          args.max_falls_per_min)
         write(result, prefix)
     print(summary_line(result))
     if result.get("final_eval"):
@@ -415,7 +403,204 @@ def main(argv: list[str] | None = None) -> int:
               f"{fe.get('falls', 0)} falls ({fe.get('falls_per_min', 0):.2f}/min), "
               f"length {fe.get('episode_length_mean', 0):.0f}")
     print(f"wrote {prefix.with_suffix('.json')} and {prefix.with_suffix('.png')}")
-    return 0 if proc.returncode in (0, 130) or stopped_early else proc.returncode
+    if interrupted:
+        raise SystemExit(130)
+    if proc.returncode not in (0, 130) and not stopped_early:
+        raise SystemExit(proc.returncode)
+    return result
+
+
+def _hours_at(result: dict, env_steps: int | None) -> float | None:
+    """The run's experiment hours (get-ups, turns and pauses included) when it had collected ``env_steps``: from
+    the periodic evaluation at or after that point."""
+    if env_steps is None:
+        return None
+    later = [e for e in result.get("evaluations", []) if e["env_steps"] >= env_steps and e.get("experiment_time_s")]
+    return None if not later else later[0]["experiment_time_s"] / 3600.0
+
+
+def seeds_summary(per_seed: dict[int, dict]) -> dict:
+    """Per milestone: every seed's env steps and experiment hours, their median and the worst (a seed that has not
+    reached it counts as worse than any that has: the median is then None if half or more have not)."""
+    import numpy as np
+
+    out = {}
+    names = ["upright", *THRESHOLDS]
+    checkpoint_names = [f"checkpoint_eval_{n}" for n in THRESHOLDS]
+    if all(r.get("checkpoint_evals") for r in per_seed.values()):
+        names += checkpoint_names
+    for name in names:
+        def milestone(r):
+            if name in checkpoint_names:
+                return r["checkpoint_evals"]["milestones"].get(name.removeprefix("checkpoint_eval_")) or {}
+            return r["milestones"].get(name) or {}
+
+        steps = {s: milestone(r).get("env_steps") for s, r in per_seed.items()}
+        hours = {s: milestone(r).get("run_experiment_hours", _hours_at(r, steps[s])) for s, r in per_seed.items()}
+        reached = sorted(v for v in steps.values() if v is not None)
+        n = len(steps)
+        missing = n - len(reached)
+        ordered = reached + [None] * missing  # not reached = worst
+        if n % 2:
+            median = ordered[n // 2]
+        else:
+            median = None if ordered[n // 2] is None else float(np.median(ordered[n // 2 - 1:n // 2 + 1]))
+        out[name] = {
+            "env_steps_per_seed": steps,
+            "run_experiment_hours_per_seed": hours,
+            "seeds_reached": len(reached),
+            "seeds": n,
+            "median_env_steps": median,
+            "worst_env_steps": None if missing else max(reached),
+        }
+    return out
+
+
+def plot_seeds(per_seed: dict[int, dict], summary: dict, path: Path, title: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, (ax1, ax2) = plt.subplots(2, 1, figsize=(8, 7), sharex=True)
+    for i, (seed, r) in enumerate(sorted(per_seed.items())):
+        ev = r["evaluations"]
+        if not ev:
+            continue
+        x = [e["env_steps"] / 1e3 for e in ev]
+        ax1.plot(x, [e["forward_speed_mean"] for e in ev], "o-", ms=3, color=f"C{i}", label=f"seed {seed}")
+        ax2.plot(x, [min(e["falls_per_min"], 20.0) for e in ev], "o-", ms=3, color=f"C{i}", label=f"seed {seed}")
+        ce = (r.get("checkpoint_evals") or {}).get("checkpoints") or []
+        if ce:
+            cx = [c["env_steps"] / 1e3 for c in ce]
+            ax1.plot(cx, [c["forward_speed_mean"] for c in ce], "s", ms=6, mfc="none", color=f"C{i}",
+                     label=f"seed {seed}: checkpoints, {r['checkpoint_evals']['episodes']}-episode eval")
+            ax2.plot(cx, [min(c["falls_per_min"], 20.0) for c in ce], "s", ms=6, mfc="none", color=f"C{i}")
+        m = ((r.get("checkpoint_evals") or {}).get("milestones") or {}).get("walk_0.25") or r["milestones"].get(
+            "walk_0.25")
+        if m is not None:
+            ax1.axvline(m["env_steps"] / 1e3, color=f"C{i}", ls="--", lw=0.8)
+    for v in THRESHOLDS.values():
+        ax1.axhline(v, color="k", ls=":", lw=0.8)
+    ax2.axhline(1.0, color="k", ls=":", lw=0.8)
+    ax1.set_ylabel("true forward speed (m/s)\n(evaluation, mean action)")
+    ax2.set_ylabel("falls per minute (evaluation,\nclipped at 20)")
+    ax2.set_xlabel("environment steps (thousands; 72k = 1 h at 20 Hz)")
+    med = summary.get("checkpoint_eval_walk_0.25", summary.get("walk_0.25", {})).get("median_env_steps")
+    ax1.set_title(f"{title}: walk 0.25 m/s median {med if med is not None else 'not reached'} env steps", fontsize=10)
+    ax1.legend(loc="upper left", fontsize=8)
+    fig.tight_layout()
+    fig.savefig(path, dpi=110)
+    plt.close(fig)
+
+
+CHECKPOINT_EVALS = "checkpoint_evals.json"
+
+
+def evaluate_checkpoints(run_dir: Path, episodes: int, seed: int, max_falls_per_min: float) -> dict:
+    """Every kept checkpoint of the run evaluated by ``wildwalk eval`` (``episodes`` nominal-court episodes from
+    random starts, the policy's mean action, a robot no training actor used), cached in RUN/checkpoint_evals.json
+    so that a checkpoint is evaluated once; and the first checkpoint that meets each walking criterion. This is
+    the milestone the periodic 2-episode evaluations only hint at."""
+    cache_path = run_dir / CHECKPOINT_EVALS
+    cache = json.loads(cache_path.read_text()) if cache_path.exists() else {}
+    key = f"{episodes}@{seed}"
+    done = cache.setdefault(key, {})
+    for ckpt in sorted((run_dir / "checkpoints").glob("ckpt-*.msgpack")):
+        if ckpt.name in done:
+            continue
+        summary = final_eval(run_dir, episodes, seed, checkpoint=ckpt.name)
+        if summary is None:
+            continue
+        done[ckpt.name] = {k: summary.get(k) for k in ("env_steps", "sgd_steps", "forward_speed_mean", "falls",
+                                                       "falls_per_min", "episode_length_mean", "episodes")}
+        print(f"  {ckpt.name}: {done[ckpt.name]['env_steps']:,} env steps, "
+              f"{summary.get('forward_speed_mean', 0):.3f} m/s, {summary.get('falls_per_min', 0):.2f} falls/min",
+              flush=True)
+        cache_path.write_text(json.dumps(cache, indent=2, sort_keys=True) + "\n")
+    rows = sorted(done.values(), key=lambda r: r["env_steps"] or 0)
+    first = {}
+    for name, v in THRESHOLDS.items():
+        hit = next((r for r in rows if (r["forward_speed_mean"] or 0) >= v
+                    and (r["falls_per_min"] or 0) <= max_falls_per_min), None)
+        first[name] = None if hit is None else {"env_steps": hit["env_steps"], "forward_speed_mean":
+                                                hit["forward_speed_mean"], "falls_per_min": hit["falls_per_min"]}
+    return {"episodes": episodes, "seed": seed, "checkpoints": rows, "milestones": first}
+
+
+def main(argv: list[str] | None = None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    command = " ".join(["python", "benchmarks/learn_to_walk.py", *argv])
+    extra: list[str] = []
+    if "--" in argv:
+        i = argv.index("--")
+        argv, extra = argv[:i], argv[i + 1:]
+    p = argparse.ArgumentParser(description=__doc__.split("\n\n")[0],
+                                formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("agent", choices=("blind", "vision", "pose"))
+    p.add_argument("--steps", type=int, default=None,
+                   help="env steps in total (default: 300k blind and pose, 1M vision)")
+    p.add_argument("--run-dir", type=Path, required=True,
+                   help="the run (created, or continued if it exists); with --seeds the parent of RUN/seed-K")
+    p.add_argument("--seeds", default=None,
+                   help="N (seeds 0..N-1) or a list 0,1,2: one run per seed, one after the other, in RUN/seed-K, "
+                        "and a summary over seeds (median, worst) in RUN/learn_to_walk_seeds.json and .png")
+    p.add_argument("--eval-every-steps", type=int, default=10_000, help="periodic evaluation (default: 10000)")
+    p.add_argument("--eval-episodes", type=int, default=2, help="episodes per periodic evaluation (default: 2)")
+    p.add_argument("--final-eval-episodes", type=int, default=10,
+                   help="closing `wildwalk eval` episodes, nominal court (0: none; default 10)")
+    p.add_argument("--max-falls-per-min", type=float, default=1.0, help="for the walking milestones (default: 1)")
+    p.add_argument("--stop-at", choices=("none", "upright", "walk_0.1", "walk_0.25"), default="none",
+                   help="stop training once this milestone is reached (default: train all --steps)")
+    p.add_argument("--poll-s", type=float, default=30.0, help="how often the report is refreshed (default: 30)")
+    p.add_argument("--bucket-steps", type=int, default=5000, help="training-curve resolution (default: 5000)")
+    p.add_argument("--out", type=Path, default=None, help="output prefix (default: RUN/learn_to_walk)")
+    p.add_argument("--report-only", action="store_true", help="analyse the run directory; train nothing")
+    p.add_argument("--eval-checkpoints", type=int, default=0, metavar="N",
+                   help="after training (or with --report-only), evaluate every kept checkpoint with N nominal "
+                        "episodes (`wildwalk eval --checkpoint`, cached) and report the first that walks; the "
+                        "seed summary then uses these milestones (default 0: off; keep checkpoints with "
+                        "--keep-checkpoints 0)")
+    p.add_argument("--eval-seed", type=int, default=777, help="seed of those evaluations (default: 777)")
+    args = p.parse_args(argv)
+    try:
+        args.seeds = parse_seeds(args.seeds)
+    except ValueError as exc:
+        p.error(str(exc))
+    if args.seeds is not None and any(a == "--seed" or a.startswith("--seed=") for a in extra):
+        p.error("--seeds sets each run's --seed: do not pass --seed after --")
+    steps = args.steps or (1_000_000 if args.agent == "vision" else 300_000)
+    if args.seeds is None:
+        result = drive_run(args, args.run_dir, steps, extra)
+        if args.report_only:
+            print(summary_line(result))
+        return 0
+    per_seed: dict[int, dict] = {}
+    prefix = args.out or args.run_dir / "learn_to_walk_seeds"
+    for seed in args.seeds:
+        run_dir = args.run_dir / f"seed-{seed}"
+        if args.report_only and not (run_dir / "metrics.jsonl").exists():
+            continue
+        print(f"=== seed {seed}: {run_dir}", flush=True)
+        per_seed[seed] = drive_run(args, run_dir, steps, extra + ["--seed", str(seed)])
+        summary = seeds_summary(per_seed)
+        aggregate = {"agent": args.agent, "seeds": sorted(per_seed), "target_steps": steps,
+                     "criteria": {"checkpoint_eval_*": f"`wildwalk eval` of a kept checkpoint, {args.eval_checkpoints}"
+                                  f" nominal episodes, seed {args.eval_seed}: speed >= threshold, <= "
+                                  f"{args.max_falls_per_min} falls/min" if args.eval_checkpoints else None,
+                                  "other": "periodic evaluations during training (--eval-episodes each)"},
+                     "milestones": summary, "machine": machine(), "date": time.strftime("%Y-%m-%d %H:%M %Z"),
+                     "command": command,
+                     "per_seed": {s: {"milestones": r["milestones"], "final_eval": r.get("final_eval"),
+                                      "checkpoint_evals": r.get("checkpoint_evals"),
+                                      "run_dir": r["run_dir"]} for s, r in per_seed.items()}}
+        prefix.parent.mkdir(parents=True, exist_ok=True)
+        prefix.with_suffix(".json").write_text(json.dumps(aggregate, indent=2, sort_keys=True, default=str) + "\n")
+        plot_seeds(per_seed, summary, prefix.with_suffix(".png"), f"{args.agent} agent, seeds {sorted(per_seed)}")
+    for name, m in seeds_summary(per_seed).items():
+        print(f"{name}: {m['seeds_reached']}/{m['seeds']} seeds; median {m['median_env_steps']}, worst "
+              f"{m['worst_env_steps']} env steps; per seed {m['env_steps_per_seed']}")
+    return 0
 
 
 if __name__ == "__main__":

@@ -47,7 +47,10 @@ class ReplayConfig:
     capacity_steps: int = 200_000  # steps kept in memory (a vision step is ~25 kB: 200k ≈ 5 GB); disk keeps all
     min_replay_steps: int = 1_000  # the learner waits for this many env steps first
     sgd_per_env_step: float = 0.25  # the paper's ratio: gradient steps ≤ ¼ × environment steps
-    actors_wait: bool = False  # simulation only: actors wait for the learner so the ratio is exact
+    # Actors in this process or on Ray wait at episode starts until the learner has taken every step it is owed, so
+    # the ratio is exact and a curve in env steps does not depend on the machine's load. Robots behind the gateway
+    # never wait (a robot standing still mid-run is worse than a slightly stale policy).
+    actors_wait: bool = True
     compress_episodes: bool = True  # zlib the episode files (images compress well; costs CPU on write)
 
     def __post_init__(self) -> None:
@@ -90,8 +93,8 @@ class TrainConfig:
             raise ConfigError("seed", self.seed, "an integer")
         for name in ("checkpoint_interval_s", "log_every_s"):
             v = getattr(self, name)
-            if isinstance(v, bool) or not isinstance(v, (int, float)) or not v > 0:
-                raise ConfigError(name, v, "a number of seconds > 0")
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not (v > 0 and math.isfinite(v)):
+                raise ConfigError(name, v, "a finite number of seconds > 0")
 
 
 def _int_at_least(obj: Any, name: str, low: int) -> None:
@@ -153,19 +156,20 @@ class RunConfig:
         return cls.from_dict(json.loads(text))
 
     def save(self, path: str | Path) -> None:
-        """Write atomically (temp file → rename): a crash never leaves a half-written config.json."""
-        path = Path(path)
-        tmp = path.with_name(f".{path.name}.tmp")
-        tmp.write_text(self.to_json() + "\n")
-        tmp.replace(path)
+        """Write atomically (temp file, fsync, rename): a crash never leaves a half-written config.json."""
+        from wildwalk.replay.durable import atomic_write
+
+        atomic_write(path, (self.to_json() + "\n").encode())
 
     @classmethod
     def load(cls, path: str | Path) -> RunConfig:
         path = Path(path)
         try:
-            data = json.loads(path.read_text())
+            data = json.loads(path.read_text(encoding="utf-8"))
         except json.JSONDecodeError as exc:
             raise ConfigError(str(path), f"line {exc.lineno}", f"valid JSON ({exc.msg})") from exc
+        except UnicodeDecodeError as exc:  # a binary or damaged file
+            raise ConfigError(str(path), f"byte {exc.start}", "UTF-8 JSON text (the file is binary or damaged)") from exc
         return cls.from_dict(data)
 
     def replace(self, section: str, **changes: Any) -> RunConfig:
@@ -326,3 +330,12 @@ def apply_overrides(config: RunConfig, overrides: dict[str, dict[str, Any]]) -> 
     for section, changes in overrides.items():
         config = config.replace(section, **changes)
     return config
+
+
+def evaluation_config(config: RunConfig) -> RunConfig:
+    """The run's config as evaluated: on the OP3 court every evaluation episode starts from a random pose (the
+    simulator's teleport), whatever reset the run trained with, so that reset-free and teleport runs are judged
+    alike and an evaluation episode does not depend on where the previous one ended."""
+    if config.train.env != "op3-court":
+        return config
+    return config.replace("task", reset_mode="teleport")

@@ -61,12 +61,21 @@ def test_actor_explores_with_pink_noise_but_evaluates_without_noise():
                       env.observation_space, env.action_space, seed=0)
     pink = Actor(env, agent.make_policy(), None, seed=1, noise_exponent=1.0)
     white = Actor(env, agent.make_policy(), None, seed=1)
-    lag = {}
+    lag, explored = {}, {}
     for name, actor in (("pink", pink), ("white", white)):
-        ep = actor.run_episode()
+        ep = explored[name] = actor.run_episode()
         mean = ep.actions.mean()
         lag[name] = float(np.corrcoef(ep.actions[:-1, 0] - mean, ep.actions[1:, 0] - mean)[0, 1])
     assert lag["pink"] > lag["white"] + 0.2
-    a, b = pink.run_episode(deterministic=True), white.run_episode(deterministic=True)
-    assert len(a) == len(b) == 200
+    # Evaluation: every action is the policy's mean at the observation it was taken on — no noise of either kind.
+    # (Mutation killed: the actor not passing ``deterministic`` on, so evaluation acts with exploration noise.)
+    def means(ep):
+        return np.stack([actor.policy.act({"proprio": o}, 0, deterministic=True)
+                         for o in ep.observations["proprio"][:-1]])
+
+    for name, actor in (("pink", pink), ("white", white)):
+        ep = actor.run_episode(deterministic=True)
+        np.testing.assert_allclose(ep.actions, means(ep), atol=1e-6)
+        # The check can tell: exploring, the same actor's actions lie far from the means (init std 0.5).
+        assert np.mean(np.abs(explored[name].actions - means(explored[name]))) > 0.1
     env.close()

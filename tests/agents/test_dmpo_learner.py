@@ -192,3 +192,33 @@ def test_rejects_unnormalised_actions_and_bad_config():
     with pytest.raises(ConfigError, match="encoder_stem"):
         DMPOConfig(encoder_stem="bilinear")
     assert DMPOConfig(policy_hidden=[8, 8]).policy_hidden == (8, 8)  # lists from JSON become tuples
+
+
+def test_several_steps_in_one_call_are_the_same_updates_as_one_by_one():
+    """``step_many`` (a lax.scan over stacked batches) must be exactly the learner of ``step`` in a loop: same
+    parameters, targets, duals, optimiser state and counters afterwards (target copies fall inside the chunk)."""
+    cfg = SMALL.replace(target_policy_update_period=2, target_critic_update_period=3)
+    batches = [make_batch(BLIND, seed=s) for s in range(5)]
+    one = DMPOAgent(cfg, BLIND, ACTIONS, seed=3)
+    for b in batches:
+        one.learner.step(b)
+    many = DMPOAgent(cfg, BLIND, ACTIONS, seed=3)
+    metrics = many.learner.step_many(batches)
+    assert many.learner.sgd_steps == one.learner.sgd_steps == 5
+    for a, b in zip(jax.tree.leaves(one.learner.state), jax.tree.leaves(many.learner.state)):
+        np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=2e-5, atol=1e-6)
+    assert np.isfinite(metrics["critic_loss"]) and metrics["skipped_updates"] == 0
+
+
+def test_critic_layer_norm_normalises_every_hidden_layer():
+    """With ``critic_layer_norm`` every hidden layer of the critic has a LayerNorm (one per layer), without it only
+    the first; the policy is the same either way."""
+    def norms(params):
+        return sum(any(getattr(k, "key", "").startswith("LayerNorm_") for k in path)
+                   for path, _ in jax.tree_util.tree_flatten_with_path(params)[0]) // 2  # scale + bias
+
+    cfg = SMALL.replace(critic_hidden=(16, 16, 16))
+    plain = DMPOAgent(cfg, BLIND, ACTIONS, seed=0).learner.state.params
+    normed = DMPOAgent(cfg.replace(critic_layer_norm=True), BLIND, ACTIONS, seed=0).learner.state.params
+    assert norms(plain["critic"]) == 1 and norms(normed["critic"]) == 3
+    assert norms(plain["policy"]) == norms(normed["policy"]) == 1

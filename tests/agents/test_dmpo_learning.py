@@ -15,7 +15,7 @@ import pytest
 
 from wildwalk.actor import Actor
 from wildwalk.agents.dmpo import DMPOAgent, DMPOConfig
-from wildwalk.envs import make_env
+from wildwalk.envs import make_gym_env
 from wildwalk.replay.buffer import ReplayBuffer
 
 # Hyperparameters of this test, all visible. The MPO duals, bounds and update periods are the OP3 defaults except
@@ -48,7 +48,7 @@ def evaluate(actor: Actor, episodes: int) -> float:
 
 
 def random_return(episodes: int, seed: int) -> float:
-    env = make_env("gym:Pendulum-v1", seed=seed)
+    env = make_gym_env("gym:Pendulum-v1", seed=seed)
     returns = []
     for i in range(episodes):
         env.reset(seed=seed + i)
@@ -61,7 +61,7 @@ def random_return(episodes: int, seed: int) -> float:
 
 
 def train_pendulum(config: DMPOConfig, train_episodes: int, seed: int = SEED) -> dict:
-    env, eval_env = make_env("gym:Pendulum-v1", seed=seed), make_env("gym:Pendulum-v1", seed=seed + 1000)
+    env, eval_env = make_gym_env("gym:Pendulum-v1", seed=seed), make_gym_env("gym:Pendulum-v1", seed=seed + 1000)
     agent = DMPOAgent(config, env.observation_space, env.action_space, seed=seed)
     actor = Actor(env, agent.make_policy(), agent.learner, seed=seed)
     evaluator = Actor(eval_env, agent.make_policy(), agent.learner, seed=seed + 1000)

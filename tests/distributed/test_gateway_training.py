@@ -5,6 +5,9 @@ from __future__ import annotations
 
 import threading
 
+import jax
+import numpy as np
+
 from distributed_helpers import finished_ids, stored_ids, tiny_config
 
 from wildwalk.distributed import auth
@@ -34,6 +37,11 @@ def test_two_robots_in_two_places_train_one_learner(tmp_path, tls_dir, tokens):
         for r in robots:
             r.join(timeout=240)
         assert not any(r.is_alive() for r in robots)
+        # What a robot would be sent now: weights the learner has updated from these episodes (version = applied
+        # SGD steps; the robots' own fetches may have timed out on a busy machine, so ask with a long deadline).
+        probe = GatewayClient(learner.address, auth.read_token_file(tmp_path / "lab-op3.token"), ca)
+        served = probe.fetch_weights(-1, timeout=120)
+        probe.close()
     finally:
         learner.shutdown()
         server.join(timeout=60)
@@ -46,7 +54,16 @@ def test_two_robots_in_two_places_train_one_learner(tmp_path, tls_dir, tokens):
     rows = [r for r in read_metrics(run_dir / "metrics.jsonl") if r.get("eval") is False]
     assert {r["actor"] for r in rows} == {"lab-op3", "home-op3"}
     assert {r["location"] for r in rows} == {"lab", "home"}
+    # It learned from them, and serves what it learned: the weights on offer are a trained version, finite, and
+    # no robot ever acted on a version the learner had not reached.
     learner_rows = [r for r in read_metrics(run_dir / "metrics.jsonl") if r.get("learner")]
-    assert learner_rows[-1]["sgd_steps"] > 0  # it learned from them
+    assert served is not None
+    version, weights = served
+    assert 0 < version <= learner_rows[-1]["sgd_steps"]
+    assert all(np.all(np.isfinite(np.asarray(w))) for w in jax.tree.leaves(weights))
+    assert max(r["policy_version"] for r in rows) <= version
+    for name in links:  # each robot's policy only moves forward
+        own = [r["policy_version"] for r in rows if r["actor"] == name]
+        assert own == sorted(own), own
     events = (run_dir / "robots.jsonl").read_text()
     assert '"robot": "lab-op3"' in events and '"robot": "home-op3"' in events

@@ -62,15 +62,15 @@ def test_token_file_errors_are_clear(tmp_path):
 
 def test_actor_refuses_ros_without_a_driver_and_missing_ca(tmp_path, capsys):
     from wildwalk.config import RunConfig
-    from wildwalk.distributed.robot_link import make_robot_env
+    from wildwalk.builders import build_env
 
     try:
         import wildwalk.robot.ros_op3  # noqa: F401
     except ImportError:
         with pytest.raises(WildwalkError, match="ROS OP3 driver"):
-            make_robot_env(RunConfig(), "ros", seed=0, location="lab")
+            build_env(RunConfig(), seed=0, location="lab", robot="ros")
     with pytest.raises(WildwalkError, match="drives the OP3"):
-        make_robot_env(RunConfig().replace("train", env="gym:Pendulum-v1"), "ros", seed=0, location=None)
+        build_env(RunConfig().replace("train", env="gym:Pendulum-v1"), seed=0, robot="ros")
     token = tmp_path / "r.token"
     token.write_text("abc\n")
     code = main(["actor", "--server", "127.0.0.1:1", "--token-file", str(token), "--ca-cert",
@@ -79,16 +79,22 @@ def test_actor_refuses_ros_without_a_driver_and_missing_ca(tmp_path, capsys):
 
 
 def test_train_picks_ray_only_when_asked():
+    """The runner is explicit: several actors stay actor threads unless --runner ray says otherwise, and a Ray
+    setting without --runner ray is refused with the flag named, not silently taken as a switch to Ray."""
     import argparse
 
+    from wildwalk.commands.train import add_runner_arguments, wants_ray
     from wildwalk.config import RunConfig
-    from wildwalk.distributed.ray_runner import add_arguments, wants_ray
+    from wildwalk.errors import WildwalkError
 
     parser = argparse.ArgumentParser()
-    add_arguments(parser)
+    add_runner_arguments(parser)
     one, two = RunConfig(), RunConfig().replace("train", actors=2)
     assert not wants_ray(parser.parse_args([]), one)  # the default stays one process, no outside services
-    assert wants_ray(parser.parse_args([]), two)
-    assert wants_ray(parser.parse_args(["--locations", "lab,home"]), one)
-    assert wants_ray(parser.parse_args(["--ray-address", "127.0.0.1:6379"]), one)
-    assert not wants_ray(parser.parse_args(["--runner", "inline"]), two)
+    assert not wants_ray(parser.parse_args([]), two)
+    assert wants_ray(parser.parse_args(["--runner", "ray"]), two)
+    assert wants_ray(parser.parse_args(["--runner", "ray", "--locations", "lab,home"]), two)
+    for flags, name in ((["--locations", "lab,home"], "--locations"), (["--ray-address", "127.0.0.1:6379"],
+                                                                       "--ray-address")):
+        with pytest.raises(WildwalkError, match=f"{name} is a Ray runner setting: add --runner ray"):
+            wants_ray(parser.parse_args(flags), one)

@@ -20,6 +20,7 @@ def test_ray_actors_come_and_go_and_crashed_ones_restart(tmp_path):
 
     run_dir = tmp_path / "run"
     config = tiny_config(steps=6000, actors=2).replace("replay", actors_wait=True)  # exact ratio in sim
+    config = config.replace("train", eval_every_steps=2000, eval_episodes=1)  # the learner core evaluates here too
     runner = RayRunner(config, run_dir, quiet=True, locations=["lab", "home"], poll_s=0.2)
     plan = {"killed": None, "added": None, "removed": False}
 
@@ -55,5 +56,10 @@ def test_ray_actors_come_and_go_and_crashed_ones_restart(tmp_path):
     assert {r["location"] for r in rows} == {"lab", "home", "garden"}
     on_disk = stored_ids(run_dir / "episodes")
     assert len(on_disk) == len(set(on_disk))
-    assert {r["episode_id"] for r in rows} == set(on_disk)
+    # The learner core's evaluator ran although every training episode came from Ray actors: evaluation rows at
+    # three or more of the 2000-step marks, on its own robot, stored like every episode but not counted as
+    # collected experience.
+    evals = [r for r in read_metrics(run_dir / "metrics.jsonl") if r.get("eval") is True]
+    assert {r["actor"] for r in evals} == {"eval"} and len({r["env_steps"] // 2000 for r in evals}) >= 3
+    assert {r["episode_id"] for r in rows} | {r["episode_id"] for r in evals} == set(on_disk)
     assert sum(r["episode_length"] for r in rows) == summary["env_steps"]

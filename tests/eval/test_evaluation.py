@@ -8,15 +8,15 @@ import math
 import numpy as np
 import pytest
 
+from wildwalk.builders import build_env
 from wildwalk.cli import main
-from wildwalk.commands.eval import evaluate
-from wildwalk.envs import make_env
+from wildwalk.config import RunConfig
 from wildwalk.eval.contexts import EVAL_CONTEXTS, WALL_OFFSET, turning_side, wall_reaction_start
+from wildwalk.eval.evaluate import evaluate
 from wildwalk.eval.metrics import TrajectoryRecorder, read_trajectories, trajectory_summary
 from wildwalk.eval.table import COLUMNS, cell
 from wildwalk.sim.arena import make_layout
 from wildwalk.sim.locations import get_context, get_location
-from wildwalk.task.config import TaskConfig
 
 
 def _cross(a, b) -> float:
@@ -42,9 +42,9 @@ def test_wall_reaction_start_has_the_wall_on_the_turning_side(side):
 def test_trajectory_metrics_follow_the_true_state():
     """Random actions facing the extra wall from close by: falls and wall contacts happen, and the recorder's
     numbers agree with the env's own per-step true state, collected here independently."""
-    config = TaskConfig(max_episode_steps=60, reset_mode="teleport")
-    env = TrajectoryRecorder(make_env("op3-court", agent="blind", seed=3, context="extra-wall", config=config,
-                                      sim_options={"start_pose": (0.15, 1.0, math.pi)}))
+    config = (RunConfig().replace("train", agent="blind").replace("task", max_episode_steps=60, reset_mode="teleport")
+              .replace("sim", start_pose=(0.15, 1.0, math.pi)))
+    env = TrajectoryRecorder(build_env(config, seed=3, context="extra-wall"))
     rng = np.random.default_rng(0)
     paths, contacts, falls, steps = [], [], 0, 0
     for episode in range(3):
@@ -110,3 +110,33 @@ def test_all_contexts_writes_table2_matching_the_eval_json(tiny_run, capsys):
     assert present[0]["court"]["extra_wall"] and not present[0]["court"]["removed_wall"]
     assert removed[0]["court"]["removed_wall"] == present[0]["court"]["extra_wall"]
     assert not removed[0]["court"]["extra_wall"]
+
+
+def test_eval_of_a_named_checkpoint_is_that_checkpoint(tiny_run, tmp_path):
+    """``--checkpoint`` evaluates the run as it was at that checkpoint, not its newest: a newer checkpoint whose
+    policy is zeroed (it then stands at the walk-ready pose) changes the default evaluation but not the named
+    one's; a name that is not there is refused with the run's checkpoints listed."""
+    import shutil
+
+    import jax
+    import numpy as np
+    from flax import serialization
+
+    from wildwalk.errors import WildwalkError
+    from wildwalk.eval.evaluate import evaluate
+
+    run = tmp_path / "run"
+    shutil.copytree(tiny_run, run)
+    (original,) = sorted((run / "checkpoints").glob("ckpt-*.msgpack"))
+    state = serialization.msgpack_restore(original.read_bytes())
+    state["learner"]["params"]["policy"] = jax.tree.map(np.zeros_like, state["learner"]["params"]["policy"])
+    (run / "checkpoints" / "ckpt-9999999999.msgpack").write_bytes(serialization.msgpack_serialize(state))
+
+    named = evaluate(run, "nominal", 1, seed=7, checkpoint=original.name)
+    newest = evaluate(run, "nominal", 1, seed=7)
+    again = evaluate(tiny_run, "nominal", 1, seed=7)
+    assert named["checkpoint"] == original.name and newest["checkpoint"] == "ckpt-9999999999.msgpack"
+    assert named["per_step_reward_mean"] == again["per_step_reward_mean"]
+    assert newest["per_step_reward_mean"] != named["per_step_reward_mean"]
+    with pytest.raises(WildwalkError, match=r"ckpt-0000000042.msgpack does not exist .*ckpt-9999999999"):
+        evaluate(run, "nominal", 1, seed=7, checkpoint="ckpt-0000000042.msgpack")

@@ -10,12 +10,12 @@ import numpy as np
 import pytest
 
 import wildwalk.pretrained as pretrained
+from wildwalk.builders import build_env, load_policy
 from wildwalk.cli import main
-from wildwalk.commands.eval import evaluate
 from wildwalk.config import RunConfig
 from wildwalk.errors import WildwalkError
-from wildwalk.training.inline import build_env
-from wildwalk.training.policy_file import POLICY_FILE, load_latest_policy
+from wildwalk.eval.evaluate import evaluate
+from wildwalk.training.policy_file import POLICY_FILE
 
 KEYS = ["per_step_reward_mean", "episode_length_mean", "episode_return_mean", "forward_speed_mean", "falls"]
 
@@ -31,7 +31,7 @@ def _actions(run_dir, observations):
     config = RunConfig.load(run_dir / "config.json")
     env = build_env(config, seed=0)
     try:
-        policy, counters, _ = load_latest_policy(run_dir, config, env)
+        policy, counters, _ = load_policy(run_dir, config, env)
     finally:
         env.close()
     return np.stack([policy.act(o, rng=0, deterministic=True) for o in observations]), counters

@@ -8,6 +8,29 @@ import pytest
 from wildwalk.replay import RateLimiter
 
 
+def run_threads(*targets, timeout=30.0):
+    """Run ``targets`` in threads and fail the test on any of their exceptions (a failed assert inside a thread
+    would otherwise only print a warning) or on a thread still running after ``timeout``."""
+    errors = []
+
+    def guarded(fn):
+        def run():
+            try:
+                fn()
+            except BaseException as e:  # noqa: BLE001 - re-raised in the test's thread below
+                errors.append(e)
+        return run
+
+    threads = [threading.Thread(target=guarded(t)) for t in targets]
+    for th in threads:
+        th.start()
+    for th in threads:
+        th.join(timeout=timeout)
+    assert not any(th.is_alive() for th in threads), "a thread did not finish"
+    if errors:
+        raise errors[0]
+
+
 @pytest.mark.parametrize("ratio", [0.25, 0.1, 1.0, 2.0, 1 / 3])
 def test_learner_never_exceeds_ratio(ratio):
     limiter = RateLimiter(sgd_per_env_step=ratio, min_replay_steps=10)
@@ -54,11 +77,7 @@ def test_actors_wait_mode_makes_ratio_exact_with_threads():
         while limiter.acquire_sgd_step(timeout=10):
             time.sleep(0.0002)  # a slow learner: the actor must wait for it
 
-    threads = [threading.Thread(target=actor), threading.Thread(target=learner)]
-    for th in threads:
-        th.start()
-    for th in threads:
-        th.join(timeout=30)
+    run_threads(actor, learner)
     assert ratios_at_episode_start and all(r == 0.25 for r in ratios_at_episode_start)
 
 
@@ -88,3 +107,14 @@ def test_close_wakes_waiters():
 def test_bad_ratio_refused():
     with pytest.raises(ValueError):
         RateLimiter(sgd_per_env_step=0)
+
+
+def test_chunked_grants_never_exceed_what_is_owed():
+    lim = RateLimiter(sgd_per_env_step=0.5, min_replay_steps=10)
+    lim.add_env_steps(25)  # owed: floor(12.5) = 12
+    assert lim.acquire_sgd_steps(8, timeout=0.1) == 8
+    assert lim.acquire_sgd_steps(8, timeout=0.1) == 4  # only the remainder
+    assert lim.acquire_sgd_steps(8, timeout=0.05) == 0  # nothing owed: times out, grants nothing
+    assert lim.sgd_steps == 12
+    lim.close()
+    assert lim.acquire_sgd_steps(8, timeout=0.05) == 0

@@ -94,3 +94,26 @@ def test_task_env_runs_unchanged_on_the_driver(robot):
         assert info["sensor_fault"] is None and np.isfinite(reward) and not terminated
     env.close()  # the robot belongs to the fixture: the env must not close it
     assert robot.act(WALK_READY).is_finite()
+
+
+def test_the_reset_free_turn_runs_unchanged_on_the_driver(robot, control):
+    """The turn between reset-free episodes goes through RosOP3.act (safety layer in the loop) at the real
+    robot's pace, and the emulated robot really turns, the way and about as far as the gyro says."""
+    from wildwalk.task.attitude import yaw_of
+    from wildwalk.task.config import TaskConfig
+    from wildwalk.task.turn import TurnController
+
+    deadline = time.monotonic() + 2
+    while control.pose is None and time.monotonic() < deadline:
+        time.sleep(0.05)
+    assert control.pose is not None
+    yaw0 = yaw_of(control.pose[1])
+    report = TurnController(TaskConfig()).turn(robot, robot.observe(), math.radians(-60))
+    for _ in range(10):  # the emulator's true pose catches up
+        robot.act(WALK_READY)
+    turned = (yaw_of(control.pose[1]) - yaw0 + math.pi) % (2 * math.pi) - math.pi
+    assert not report.aborted and report.cycles >= 2
+    assert math.degrees(turned) < -30, (math.degrees(turned), report.as_info())  # to the right, most of the way
+    assert abs(turned - report.turned) < math.radians(20)
+    assert math.degrees(inclination(robot.observe().orientation)) < 20
+    assert robot.safety.counts["sent"] > 30

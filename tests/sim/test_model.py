@@ -15,7 +15,7 @@ def test_loads_offline_from_installed_package():
     assert 3.0 < model.body_subtreemass[1] < 3.3  # about 3.15 kg
 
 
-def test_actuator_and_joint_order_match_op3_facts():
+def test_actuator_and_joint_order_match_the_robotis_joint_order():
     model = load_op3_spec().compile()
     assert tuple(model.actuator(i).name.removesuffix("_act") for i in range(model.nu)) == JOINT_NAMES
     assert tuple(model.joint(model.actuator_trnid[i, 0]).name for i in range(model.nu)) == JOINT_NAMES

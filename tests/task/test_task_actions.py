@@ -57,3 +57,31 @@ def test_nan_action_is_rejected():
     a[3] = np.nan
     with pytest.raises(ValueError, match="NaN"):
         pipe(a)
+
+
+def test_scaler_saturates_at_the_range_ends_and_refuses_bad_ranges():
+    """An action past ±1 commands the range end, never beyond it — the clip is what keeps a diverging policy's
+    output inside the joint's range before filtering. Mutations killed: either clip bound widened to 2; the range
+    check's ``&`` turned into ``|``, or ``lower < upper`` into ``<=``."""
+    lower, upper, center = np.array([-1.0, 0.0]), np.array([2.0, 4.0]), np.array([0.0, 1.0])
+    scaler = ActionScaler(lower, upper, center)
+    np.testing.assert_allclose(scaler(np.array([-1.5, 1.5])), [-1.0, 4.0])
+    np.testing.assert_allclose(scaler(np.array([1.5, -1.5])), [2.0, 0.0])
+    for lo, hi, c in (([0.0, 0.0], [1.0, 0.0], [0.5, 0.0]),  # lower == upper on one joint
+                      ([0.0, 0.0], [1.0, 1.0], [2.0, 0.5]),  # centre above upper
+                      ([0.0, 0.0], [1.0, 1.0], [-1.0, 0.5])):  # centre below lower
+        with pytest.raises(ValueError, match="lower <= center <= upper"):
+            ActionScaler(np.array(lo), np.array(hi), np.array(c))
+
+
+def test_filter_follows_its_equation_and_its_coefficient_range():
+    """y_t = α y_{t−1} + (1 − α) x_t, checked by hand for α = 0.5; α must lie in [0, 1) (0: no filtering, 1 would
+    freeze the command). Mutations killed: the equation's product turned into a quotient; the bounds of the check."""
+    f = ExponentialFilter(0.5, 2)
+    f.reset(np.array([0.0, 2.0]))
+    np.testing.assert_allclose(f(np.array([4.0, 4.0])), [2.0, 3.0])
+    np.testing.assert_allclose(f(np.array([4.0, 0.0])), [3.0, 1.5])
+    np.testing.assert_allclose(ExponentialFilter(0.0, 1)(np.array([3.0])), [3.0])  # α = 0 is allowed: no filter
+    for alpha in (1.0, 1.5, -0.1):
+        with pytest.raises(ValueError, match=r"filter coefficient must be in \[0, 1\)"):
+            ExponentialFilter(alpha, 2)

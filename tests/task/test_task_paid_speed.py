@@ -13,8 +13,9 @@ STEPS = round(CFG.velocity_window_s / 0.05)
 
 
 def paid(estimates, steps=STEPS):
-    window = R.ForwardSpeedWindow(steps)
-    return float(np.mean([R.velocity_term(window.update(v), CFG.max_reward_speed) for v in estimates]))
+    """Mean velocity term the reward function pays for these per-step estimates, standing upright on its feet."""
+    reward = R.RewardFunction(CFG.replace(velocity_window_s=steps * 0.05), 0.05)
+    return float(np.mean([reward.step(v, 0.245, 1.0, 0.0, False).terms.velocity for v in estimates]))
 
 
 def test_rocking_on_the_spot_earns_almost_nothing_while_walking_earns_its_speed():
@@ -35,5 +36,5 @@ def test_window_starts_empty_each_episode_and_ignores_non_finite_estimates():
     assert window.update(float("nan")) == pytest.approx(0.2)  # unknown counts as 0
     window.reset()
     assert window.update(-0.1) == pytest.approx(-0.1)
-    with pytest.raises(ValueError):
+    with pytest.raises(ValueError, match="steps must be >= 1, got 0"):
         R.ForwardSpeedWindow(0)

@@ -53,3 +53,11 @@ def test_experiment_clock_counts_robot_time_pauses_and_batteries():
 def test_bad_config_names_the_field(field, value):
     with pytest.raises(ConfigError, match=field):
         TaskConfig(**{field: value})
+
+
+def test_a_tilt_exactly_at_the_threshold_is_not_yet_a_fall():
+    """"Fallen" is a tilt that *exceeds* the limit (60°, ROBOTIS's own rule): at exactly the limit the robot is
+    still up. Mutation killed: ``<`` turned into ``<=`` in the comparison."""
+    limit = math.radians(60)
+    assert not termination.fallen(math.cos(limit), limit)
+    assert termination.fallen(math.cos(limit) - 1e-12, limit)

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from wildwalk.robot.joint_limits import WALK_READY
-from wildwalk.task.velocity import LegKinematics
+from wildwalk.task.velocity import LegKinematics, VelocityEstimator
 from wildwalk.task.velocity_eval import measure_velocity_error, measure_walk
 
 
@@ -40,3 +40,56 @@ def test_walking_gait_is_estimated_and_paid_more_than_standing():
     assert abs(est - true) < 0.25 * true  # the no-slip estimate gets the mean speed right
     assert result["reward_per_step_walking"] > result["reward_per_step_standing"] + 0.08
     assert result["reward_per_step_standing"] > 0.05  # and standing beats lying (0, see test_task_reward)
+
+
+class PlantedFoot:
+    """Sole points of a torso that moves over a planted foot, as the kinematics would report them: each frame's
+    points are set by the test from the world geometry (the estimator asks for them by joint positions)."""
+
+    def __init__(self):
+        self.points = None
+        self.foot_of_point = np.array([0, 0, 1, 1])  # two points of the stance foot, two of the swing foot
+
+    def points_in_torso(self, joint_pos):
+        return self.points
+
+
+def _rot_z(angle):
+    c, s = np.cos(angle), np.sin(angle)
+    return np.array([[c, -s, 0.0], [s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+@pytest.mark.parametrize("speed", [0.0, 0.2])
+def test_estimate_while_turning_is_the_torso_velocity_in_the_new_heading_frame(make_frame, speed):
+    """A torso turning left at 2 rad/s — on the spot, or walking a 0.1 m-radius circle — over a foot planted on
+    the ground: the estimate must be the torso's true displacement over each step, in the heading frame at its end.
+
+    The reference comes from the world geometry alone: torso at x_k with heading ψ_k, foot at p, the foot seen
+    from the torso at Rz(−ψ_k)(p − x_k). Mutations killed: the sign of the heading rotation flipped, the heading
+    change ignored (a torso spinning on the spot would read 0.2 m/s of sideways motion)."""
+    dt, omega = 0.05, 2.0
+    planted = np.array([0.03, 0.04, -0.245])  # world, relative to the torso's start
+    swing = np.array([[0.05, -0.04, -0.20], [0.01, -0.04, -0.20]])  # the other foot, in the air (torso frame)
+    kin = PlantedFoot()
+    est = VelocityEstimator(dt, kinematics=kin)
+
+    def torso(k):
+        psi = omega * k * dt
+        r = speed / omega  # a circle of radius r to the left, travelled at ``speed`` along the heading
+        return np.array([r * np.sin(psi), r * (1 - np.cos(psi)), 0.0]), psi
+
+    def set_points(k):
+        x, psi = torso(k)
+        stance = _rot_z(-psi) @ (planted - x)
+        kin.points = np.vstack([stance, stance + [0.02, 0.0, 0.0], swing])
+
+    set_points(0)
+    est.reset(make_frame(0.0))
+    for k in range(1, 8):
+        set_points(k)
+        v = est.update(make_frame(k * dt), omega * dt)
+        (x0, _), (x1, psi1) = torso(k - 1), torso(k)
+        true = _rot_z(-psi1) @ (x1 - x0) / dt
+        np.testing.assert_allclose(v, true, atol=1e-9)
+        assert est.stance_foot == 0
+    assert np.linalg.norm(v) == pytest.approx(speed * np.sinc(omega * dt / 2 / np.pi), abs=1e-9)  # chord / dt

@@ -56,7 +56,7 @@ def test_support_height_by_forward_kinematics_separates_standing_from_sitting(ma
 def test_pedalling_while_sitting_moves_the_estimate_but_is_not_paid(make_frame):
     """Legs swinging back and forth in the air while sitting: the no-slip estimate reads motion, the reward none."""
     est = VelocityEstimator(DT)
-    window = R.ForwardSpeedWindow(round(CFG.velocity_window_s / DT))
+    reward = R.RewardFunction(CFG, DT)
     q0 = sitting_pose()
     est.reset(make_frame(0.0, joint_pos=q0))
     estimates, paid = [], []
@@ -66,9 +66,8 @@ def test_pedalling_while_sitting_moves_the_estimate_but_is_not_paid(make_frame):
         q[L_HIP_PITCH] += swing
         q[R_HIP_PITCH] += swing
         v = est.update(make_frame(i * DT, joint_pos=q), 0.0)
-        gate = R.velocity_gate(est.support_height, 0.0, CFG)
         estimates.append(v[0])
-        paid.append(R.velocity_term(window.update(gate * v[0]), CFG.max_reward_speed))
+        paid.append(reward.step(v[0], est.support_height, 1.0, 0.0, False).terms.velocity)
     assert np.max(np.abs(estimates)) > 0.1  # the estimate is fooled ...
     assert max(paid) == 0.0  # ... the reward is not
 
@@ -137,9 +136,13 @@ def test_stance_gated_upright_pays_standing_and_not_sitting(make_frame):
     est.update(make_frame(DT, joint_pos=sitting_pose()), 0.0)
     sitting = est.support_height
     up_z = math.cos(math.radians(10))
-    assert R.reward_terms(0.0, up_z, 0.0, CFG, sitting).upright > 0.9  # the paper's term: orientation only
-    assert R.reward_terms(0.0, up_z, 0.0, gated, sitting).upright == 0.0
-    assert R.reward_terms(0.0, up_z, 0.0, gated, standing).upright == R.reward_terms(0.0, up_z, 0.0, CFG).upright
+
+    def upright(config, support_height):
+        return R.RewardFunction(config, DT).step(0.0, support_height, up_z, 0.0, False).terms.upright
+
+    assert upright(CFG, sitting) > 0.9  # the paper's term: orientation only
+    assert upright(gated, sitting) == 0.0
+    assert upright(gated, standing) == upright(CFG, standing)
 
 
 def test_stance_gated_upright_leaves_a_standing_robot_in_simulation_alone():

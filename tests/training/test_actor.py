@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from wildwalk.actor import Actor
-from wildwalk.envs import make_env
+from wildwalk.envs import make_gym_env
 from wildwalk.errors import ConfigError
 
 
@@ -38,7 +38,7 @@ class CountingWeights:
 
 
 def test_episode_shapes_truncation_and_weights_per_episode():
-    env = make_env("gym:Pendulum-v1", seed=0)
+    env = make_gym_env("gym:Pendulum-v1", seed=0)
     weights = CountingWeights()
     policy = RandomPolicy(1)
     actor = Actor(env, policy, weights, actor_id=3, seed=1, location="lab")
@@ -59,7 +59,7 @@ def test_episode_shapes_truncation_and_weights_per_episode():
 
 
 def test_termination_sets_discount_zero():
-    env = make_env("gym:MountainCarContinuous-v0", seed=0)
+    env = make_gym_env("gym:MountainCarContinuous-v0", seed=0)
 
     class PushRight(RandomPolicy):
         def act(self, obs, rng, deterministic=False):  # bang-bang on velocity reaches the flag
@@ -70,13 +70,13 @@ def test_termination_sets_discount_zero():
 
 
 def test_actions_rescaled_to_unit_box():
-    env = make_env("gym:Pendulum-v1")
+    env = make_gym_env("gym:Pendulum-v1")
     assert np.all(env.action_space.low == -1) and np.all(env.action_space.high == 1)
 
 
 def test_bad_env_name_names_field():
     with pytest.raises(ConfigError, match="'env'"):
-        make_env("pendulum")
+        make_gym_env("pendulum")
 
 
 def test_nan_observation_stops_and_flags_the_episode():
@@ -100,6 +100,6 @@ def test_nan_observation_stops_and_flags_the_episode():
         def observation(self, obs):
             return {"proprio": np.full(3, np.nan, np.float32)} if self.t >= 5 else obs
 
-    env = NaNAt(make_env("gym:Pendulum-v1"))
+    env = NaNAt(make_gym_env("gym:Pendulum-v1"))
     e = Actor(env, RandomPolicy(1), None, seed=0).run_episode()
     assert len(e) == 5 and e.info["invalid"] and e.info["fault"]

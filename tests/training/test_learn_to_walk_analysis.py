@@ -36,3 +36,32 @@ def test_experiment_time_is_summed_over_actors_and_continued_across_resumes(ltw)
     assert times[5:] == [50.0, 54.0]  # 20 + 5 and 25 + 4: nothing lost, nothing counted twice
     evaluation = ltw.evaluations(rows, max_episode_steps=1000)
     assert evaluation[0]["experiment_time_s"] == 45.0  # the training time logged before the evaluation
+
+
+def _result(walk_025_steps):
+    m = None if walk_025_steps is None else {"env_steps": walk_025_steps, "run_experiment_hours": walk_025_steps / 1e5}
+    return {"milestones": {"upright": {"env_steps": 1000, "run_experiment_hours": 0.1}, "walk_0.1": None,
+                           "walk_0.25": m}}
+
+
+def test_seed_summary_reports_every_seed_the_median_and_the_worst(ltw):
+    summary = ltw.seeds_summary({0: _result(120_000), 1: _result(90_000), 2: _result(150_000)})
+    m = summary["walk_0.25"]
+    assert m["env_steps_per_seed"] == {0: 120_000, 1: 90_000, 2: 150_000}
+    assert m["median_env_steps"] == 120_000 and m["worst_env_steps"] == 150_000 and m["seeds_reached"] == 3
+    assert summary["walk_0.1"]["seeds_reached"] == 0 and summary["walk_0.1"]["median_env_steps"] is None
+
+
+def test_a_seed_that_never_reaches_a_milestone_is_the_worst(ltw):
+    """One failed seed makes the worst 'not reached' (None), and moves the median up, not down."""
+    m = ltw.seeds_summary({0: _result(100_000), 1: _result(None), 2: _result(80_000)})["walk_0.25"]
+    assert m["worst_env_steps"] is None and m["seeds_reached"] == 2
+    assert m["median_env_steps"] == 100_000
+    m = ltw.seeds_summary({0: _result(100_000), 1: _result(None)})["walk_0.25"]
+    assert m["median_env_steps"] is None  # half the seeds never got there
+
+
+def test_seed_lists_parse(ltw):
+    assert ltw.parse_seeds("3") == [0, 1, 2] and ltw.parse_seeds("4,7") == [4, 7] and ltw.parse_seeds(None) is None
+    with pytest.raises(ValueError):
+        ltw.parse_seeds("0")

@@ -1,4 +1,4 @@
-"""``wildwalk bench [--json]``: the performance figures of issue 9, measured in one run on this machine.
+"""``wildwalk bench [--json]``: the project's performance figures, measured in one run on this machine.
 
 Each figure comes from the module that owns the thing measured (``wildwalk.sim.bench``,
 ``wildwalk.agents.dmpo.bench``, ``wildwalk.replay.bench``, ``wildwalk.distributed.bench``), so tests and the
@@ -19,7 +19,7 @@ import sys
 import time
 from collections.abc import Callable
 
-TARGETS = {  # issue 9's targets on the 2-core CPU machine: (key, comparison, value)
+TARGETS = {  # the project's speed targets on the 2-core CPU machine: (key, comparison, value)
     "sim_steps_per_s_blind": (">=", 1000.0),
     "sim_steps_per_s_vision": (">=", 500.0),
     "render_fps": (">=", 1000.0),
@@ -29,7 +29,7 @@ TARGETS = {  # issue 9's targets on the 2-core CPU machine: (key, comparison, va
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--json", action="store_true", help="print one JSON object (keys as in issue 9)")
+    parser.add_argument("--json", action="store_true", help="print one JSON object (the figures by key)")
     parser.add_argument("--quick", action="store_true", help="shorter timing windows (rougher figures)")
     parser.add_argument("--only", default=None,
                         help="comma-separated sections: sim,learner,replay,gateway (default: all)")

@@ -42,8 +42,10 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--policy", default="sway", choices=POLICIES)
     parser.add_argument("--robot-id", default="op3", help="name in the operations log")
     parser.add_argument("--stale-after", type=float, default=0.2, help="seconds before sensors count as stale")
-    parser.add_argument("--battery-every-s", type=float, default=1800.0,
-                        help="robot on-time between battery-change prompts (default 1800)")
+    from wildwalk.robot.base import BATTERY_LIFE_S
+
+    parser.add_argument("--battery-every-s", type=float, default=BATTERY_LIFE_S,
+                        help=f"robot on-time between battery-change prompts (default {BATTERY_LIFE_S:g})")
     parser.add_argument("--log", default=None, help="append operations events (JSON lines) to this file")
     parser.add_argument("--no-camera", action="store_true", help="do not subscribe to the camera")
     parser.add_argument("--json", action="store_true", help="print the summary as one JSON object")

@@ -14,6 +14,7 @@ from __future__ import annotations
 
 import argparse
 import logging
+import math
 import signal
 import threading
 from pathlib import Path
@@ -40,12 +41,23 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     g.add_argument("--robot-token-file", type=Path, default=None, metavar="FILE",
                    help="with --add-robot: where to write the robot's token (default RUN/robots/NAME.token)")
     g.add_argument("--revoke-robot", default=None, metavar="NAME", help="only revoke robot NAME's token, then exit")
-    g.add_argument("--max-episode-mb", type=float, default=256.0, help="largest encoded episode accepted (MB)")
+    g.add_argument("--max-episode-mb", type=_positive_mb, default=256.0, help="largest encoded episode accepted (MB)")
     train_command.add_arguments(parser)  # the run: --run-dir, --resume, --config, --quiet, every setting
     parser.usage = ("wildwalk serve [--run-dir DIR] [--resume] [--listen HOST:PORT] [--tls-dir DIR] "
                     "[--tokens FILE] [--config FILE] [--SETTING VALUE ...]\n"
                     "       wildwalk serve --init-tls DIR [--tls-host NAME ...]\n"
                     "       wildwalk serve --run-dir DIR --add-robot NAME | --revoke-robot NAME")
+
+
+def _positive_mb(text: str) -> float:
+    """A size in MB: a finite number > 0 (argparse turns the ValueError into a one-line usage error)."""
+    value = float(text)
+    if not (math.isfinite(value) and value > 0):
+        raise ValueError(text)
+    return value
+
+
+_positive_mb.__name__ = "size in MB (a finite number > 0)"
 
 
 def _split_address(text: str) -> tuple[str, int]:

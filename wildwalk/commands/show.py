@@ -93,19 +93,18 @@ def run(args: argparse.Namespace) -> int:
 
 def _walk(args: argparse.Namespace):
     """Run the policy's mean action for ``--seconds`` in the run's simulated court; (true xy path, env, caption)."""
+    from wildwalk.builders import build_env, load_policy
     from wildwalk.commands.policy_source import resolve_policy_source
-    from wildwalk.config import RunConfig
     from wildwalk.errors import WildwalkError
-    from wildwalk.training.inline import build_env
-    from wildwalk.training.policy_file import load_latest_policy
+    from wildwalk.eval.evaluate import load_run_config
 
     run_dir = resolve_policy_source(args)
-    config = RunConfig.load(run_dir / "config.json")
+    config = load_run_config(run_dir)
     if config.train.env != "op3-court":
         raise WildwalkError(f"show needs a run in the simulated OP3 court, not {config.train.env}")
     config = config.replace("train", location=args.location, context=args.context)
     env = build_env(config, seed=args.seed)
-    policy, counters, _ = load_latest_policy(run_dir, config, env)
+    policy, counters, _ = load_policy(run_dir, config, env)
     obs, info = env.reset(seed=args.seed)
     path, falls, steps = [info["eval"]["position"][:2]], 0, int(args.seconds / env.unwrapped.robot.control_dt)
     for _ in range(steps):

@@ -27,9 +27,29 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="a JSON config (sections train, replay, dmpo, task, sim); flags override it")
     parser.add_argument("--quiet", action="store_true", help="plain log lines instead of a live progress bar")
     add_config_arguments(parser)
-    from wildwalk.distributed import ray_runner  # --runner, --ray-address, --locations (Ray imported only to run)
+    add_runner_arguments(parser)
 
-    ray_runner.add_arguments(parser)
+
+def add_runner_arguments(parser: argparse.ArgumentParser) -> None:
+    """The runner's flags (``--actors`` itself is the config's ``train.actors``)."""
+    g = parser.add_argument_group("distributed (Ray)")
+    g.add_argument("--runner", choices=("inline", "ray"), default="inline",
+                   help="inline (default): the learner and --actors actor threads in this process; ray: the "
+                        "learner, replay and --actors simulated robots as Ray actors (--ray-address, --locations)")
+    g.add_argument("--ray-address", default=None, metavar="ADDRESS",
+                   help="an existing Ray cluster (default: a local Ray instance started for the run)")
+    g.add_argument("--locations", default=None, metavar="A,B",
+                   help="comma-separated robot locations, dealt to the actors in turn (e.g. lab,home)")
+
+
+def wants_ray(args: argparse.Namespace, config: RunConfig) -> bool:
+    """The runner is chosen explicitly: Ray's flags without ``--runner ray`` are refused, not taken as a hint."""
+    if getattr(args, "runner", "inline") == "ray":
+        return True
+    for flag in ("ray_address", "locations"):
+        if getattr(args, flag, None):
+            raise WildwalkError(f"--{flag.replace('_', '-')} is a Ray runner setting: add --runner ray")
+    return False
 
 
 def resolve_config(args: argparse.Namespace) -> RunConfig:
@@ -59,10 +79,12 @@ def run(args: argparse.Namespace) -> int:
     if run_dir is None:
         env = config.train.env.replace("gym:", "").replace("/", "_")
         run_dir = Path("runs") / f"{env}-{config.train.agent}-{time.strftime('%Y%m%d-%H%M%S')}"
-    from wildwalk.distributed import ray_runner
+    if wants_ray(args, config):  # --actors N > 1, --ray-address or --locations: Ray actors
+        from wildwalk.distributed.ray_runner import RayRunner  # Ray imported only to run
 
-    if ray_runner.wants_ray(args, config):  # --actors N > 1, --ray-address or --locations: Ray actors
-        runner = ray_runner.from_args(config, run_dir, args)
+        locations = [x.strip() for x in args.locations.split(",") if x.strip()] if args.locations else None
+        runner = RayRunner(config, run_dir, resume=args.resume, quiet=args.quiet, address=args.ray_address,
+                           locations=locations)
     else:
         from wildwalk.training.inline import InlineRunner  # JAX and the simulator load only now
 

@@ -26,6 +26,7 @@ import threading
 from pathlib import Path
 
 from wildwalk.errors import WildwalkError
+from wildwalk.replay.durable import PRIVATE_MODE, atomic_write
 
 CA_CERT, CA_KEY = "ca.pem", "ca.key"
 SERVER_CERT, SERVER_KEY = "server.pem", "server.key"
@@ -35,13 +36,9 @@ _NAME = re.compile(r"^[A-Za-z0-9_.-]{1,64}$")
 
 # ---------------------------------------------------------------------------------------------------- TLS
 def _write_private(path: Path, data: bytes) -> None:
-    tmp = path.with_name(f".tmp-{path.name}")
-    fd = os.open(tmp, os.O_WRONLY | os.O_CREAT | os.O_TRUNC, 0o600)
-    with os.fdopen(fd, "wb") as f:
-        f.write(data)
-        f.flush()
-        os.fsync(f.fileno())
-    os.replace(tmp, path)
+    """Owner-only (0600), atomic, through a fresh temp name: a file or symlink left at a guessable temp name can
+    neither keep the secret readable by others nor redirect it."""
+    atomic_write(path, data, mode=PRIVATE_MODE)
 
 
 def init_tls(directory: str | os.PathLike, hosts: tuple[str, ...] | list[str] = DEFAULT_HOSTS,

@@ -30,7 +30,7 @@ class RunnerBackend:
 
     def __init__(self, runner):
         self.runner = runner
-        self.spec = EpisodeSpec.from_spaces(runner.agent.observation_space, runner.agent.action_space)
+        self.spec = EpisodeSpec.for_run(runner.config, runner.agent.observation_space, runner.agent.action_space)
         self._config_json = runner.config.to_json()
         self._closed = threading.Event()
 

@@ -17,12 +17,12 @@ rows are in ``metrics.jsonl`` (their ``actor`` and ``location`` fields) and a pe
 
 Resources: robots and learner ask Ray for ``cpus_per_actor`` / ``learner_cpus`` CPUs (default 0, so any number
 of them fit on a small machine; give real numbers on a cluster so Ray spreads them). The local instance is
-started with the dashboard off and a small object store.
+started with the dashboard off, a small object store, token authentication and every port on loopback
+(:func:`init_ray`); joining a cluster requires token authentication (:func:`check_cluster_auth`).
 """
 
 from __future__ import annotations
 
-import argparse
 import json
 import logging
 import os
@@ -31,11 +31,110 @@ import time
 from pathlib import Path
 from typing import Any
 
+from wildwalk.builders import actor_seed
 from wildwalk.config import RunConfig
 
 log = logging.getLogger(__name__)
 
 OBJECT_STORE_BYTES = 128 << 20
+
+
+# ---------------------------------------------------------------------------------------------------- the cluster
+# What Ray itself is told to do so that nobody but this run can use the cluster (README, SECURITY):
+# token authentication on every connection, and — for the local instance — every port on loopback.
+AUTH_MODE_ENV = "RAY_AUTH_MODE"
+AUTH_TOKEN_ENV = "RAY_AUTH_TOKEN"
+AUTH_TOKEN_PATH_ENV = "RAY_AUTH_TOKEN_PATH"
+LOOPBACK = "127.0.0.1"
+# Ray on Linux treats 127.0.0.1 as "this node's reachable IP" and so listens on every interface; its single-machine
+# mode (the default on macOS and Windows) is the supported way to keep every server on loopback.
+_CLUSTER_MODE_ENV = "RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER"
+
+
+def _worker_env() -> dict[str, str]:
+    repo = str(Path(__file__).resolve().parents[2])  # so workers import this checkout's wildwalk
+    return {"PYTHONPATH": os.pathsep.join(p for p in (repo, os.environ.get("PYTHONPATH")) if p),
+            "JAX_PLATFORMS": os.environ.get("JAX_PLATFORMS", "cpu")}
+
+
+def _has_ray_token() -> bool:
+    path = os.environ.get(AUTH_TOKEN_PATH_ENV)
+    return bool(os.environ.get(AUTH_TOKEN_ENV)) or bool(path and Path(path).is_file()) \
+        or (Path.home() / ".ray" / "auth_token").is_file()
+
+
+def check_cluster_auth(address: str) -> None:
+    """Refuse to join a cluster (``--ray-address``) without token authentication: any process that can reach an
+    unauthenticated Ray cluster runs code in it, as the user the cluster runs as."""
+    from wildwalk.errors import WildwalkError
+
+    if os.environ.get(AUTH_MODE_ENV, "").lower() != "token":
+        raise WildwalkError(f"--ray-address {address}: set {AUTH_MODE_ENV}=token (and start the cluster with it): "
+                            "wildwalk joins only clusters with token authentication")
+    if not _has_ray_token():
+        raise WildwalkError(f"--ray-address {address}: no Ray token: run `ray get-auth-token` on the head node and "
+                            f"put it in ~/.ray/auth_token or a file named by {AUTH_TOKEN_PATH_ENV}")
+
+
+def warn_public_nodes(nodes: list[dict]) -> list[str]:
+    """Node addresses of a joined cluster that are reachable from the internet (not private, loopback or
+    link-local): Ray's ports listen there, so a firewall must guard them. Logged, and returned for tests."""
+    import ipaddress
+
+    public = []
+    for node in nodes:
+        address = str(node.get("NodeManagerAddress", ""))
+        try:
+            ip = ipaddress.ip_address(address)
+        except ValueError:
+            continue
+        if not (ip.is_private or ip.is_loopback or ip.is_link_local):
+            public.append(address)
+    if public:
+        log.warning("Ray nodes listen on public addresses %s: firewall Ray's ports to the cluster's machines",
+                    ", ".join(public))
+    return public
+
+
+_local_token: str | None = None
+
+
+def init_ray(address: str | None, quiet: bool = True) -> None:
+    """Start a local Ray instance for this run (``address`` None) or join ``address``.
+
+    Local: token authentication on, with a random token that lives only in this process's environment (Ray's
+    processes inherit it; it is never written to disk), and every Ray server bound to 127.0.0.1. The token is made
+    once per process: Ray's token loader keeps the first one it reads."""
+    import secrets
+
+    import ray
+    import ray._private.ray_constants as ray_constants
+
+    global _local_token
+    kwargs: dict[str, Any] = {"address": address, "runtime_env": {"env_vars": _worker_env()},
+                              "log_to_driver": not quiet, "logging_level": logging.WARNING}
+    if address is not None:
+        check_cluster_auth(address)
+        ray.init(**kwargs)
+        warn_public_nodes(ray.nodes())
+        return
+    if _local_token is None:
+        _local_token = os.environ.get(AUTH_TOKEN_ENV) or secrets.token_urlsafe(32)
+    os.environ[AUTH_MODE_ENV] = "token"
+    os.environ[AUTH_TOKEN_ENV] = _local_token
+    os.environ.pop(AUTH_TOKEN_PATH_ENV, None)
+    previous_mode, previous_cluster = os.environ.get(_CLUSTER_MODE_ENV), ray_constants.ENABLE_RAY_CLUSTER
+    os.environ[_CLUSTER_MODE_ENV] = "0"  # for the processes Ray starts
+    ray_constants.ENABLE_RAY_CLUSTER = False  # for this one (read when ray was imported)
+    try:
+        ray.init(**kwargs, num_cpus=max(2, os.cpu_count() or 2), include_dashboard=False,
+                 dashboard_host=LOOPBACK, _node_ip_address=LOOPBACK, object_store_memory=OBJECT_STORE_BYTES)
+    finally:
+        ray_constants.ENABLE_RAY_CLUSTER = previous_cluster
+        if previous_mode is None:
+            os.environ.pop(_CLUSTER_MODE_ENV, None)
+        else:
+            os.environ[_CLUSTER_MODE_ENV] = previous_mode
 
 
 # ---------------------------------------------------------------------------------------------------- the actors
@@ -99,11 +198,11 @@ class RobotService:
 
     def __init__(self, config_json: str, learner, actor_id: str, seed: int, location: str | None):
         from wildwalk.actor import Actor
-        from wildwalk.distributed.robot_link import build_policy, make_robot_env
+        from wildwalk.builders import build_env, build_policy
 
         config = RunConfig.from_json(config_json)
         self.learner = learner
-        self.env = make_robot_env(config, "sim", seed=seed, location=location)
+        self.env = build_env(config, seed=seed, location=location)
         self.weights = _LearnerWeights(learner)
         version, params = self.weights.get_weights()
         self.actor = Actor(self.env, build_policy(config, self.env, version, params), self.weights,
@@ -172,15 +271,7 @@ class RayRunner:
         self.cpus_per_actor, self.poll_s = cpus_per_actor, poll_s
         self._started_ray = not ray.is_initialized()
         if self._started_ray:
-            repo = str(Path(__file__).resolve().parents[2])  # so workers import this checkout's wildwalk
-            env_vars = {"PYTHONPATH": os.pathsep.join(p for p in (repo, os.environ.get("PYTHONPATH")) if p),
-                        "JAX_PLATFORMS": os.environ.get("JAX_PLATFORMS", "cpu")}
-            kwargs: dict[str, Any] = {"address": address, "runtime_env": {"env_vars": env_vars},
-                                      "log_to_driver": not quiet, "logging_level": logging.WARNING}
-            if address is None:
-                kwargs.update(num_cpus=max(2, os.cpu_count() or 2), include_dashboard=False,
-                              object_store_memory=OBJECT_STORE_BYTES)
-            ray.init(**kwargs)
+            init_ray(address, quiet)
         self._config_json = config.to_json()
         self.learner = ray.remote(LearnerService).options(num_cpus=learner_cpus, max_concurrency=64).remote(
             self._config_json, str(self.run_dir), resume)
@@ -217,7 +308,7 @@ class RayRunner:
             if location is None:
                 location = self.locations[index % len(self.locations)]
             actor_id = f"ray-{index}"
-            seed = self.config.train.seed * 1000 + index
+            seed = actor_seed(self.config.train.seed, index)
             self._actors[actor_id] = {**self._spawn(actor_id, location, seed), "restarts": 0}
         self._event("added", actor_id, location=location, seed=seed)
         return actor_id
@@ -348,28 +439,3 @@ class RayRunner:
         summary["interrupted"] = interrupted or summary.get("interrupted", False)
         summary["actors"] = dict(self.finished_actors)  # per actor: episodes, steps, restarts
         return summary
-
-
-# ---------------------------------------------------------------------------------------------------- CLI hook
-def add_arguments(parser: argparse.ArgumentParser) -> None:
-    """``wildwalk train``'s distributed flags (``--actors`` itself is the config's ``train.actors``)."""
-    g = parser.add_argument_group("distributed (Ray)")
-    g.add_argument("--runner", choices=("auto", "inline", "ray"), default="auto",
-                   help="auto (default): Ray when --actors > 1, --ray-address or --locations is given, else inline")
-    g.add_argument("--ray-address", default=None, metavar="ADDRESS",
-                   help="an existing Ray cluster (default: a local Ray instance started for the run)")
-    g.add_argument("--locations", default=None, metavar="A,B",
-                   help="comma-separated robot locations, dealt to the actors in turn (e.g. lab,home)")
-
-
-def wants_ray(args: argparse.Namespace, config: RunConfig) -> bool:
-    runner = getattr(args, "runner", "auto")
-    if runner != "auto":
-        return runner == "ray"
-    return config.train.actors > 1 or bool(getattr(args, "ray_address", None)) or bool(getattr(args, "locations", None))
-
-
-def from_args(config: RunConfig, run_dir: Path, args: argparse.Namespace) -> RayRunner:
-    locations = [x.strip() for x in args.locations.split(",") if x.strip()] if args.locations else None
-    return RayRunner(config, run_dir, resume=args.resume, quiet=args.quiet, address=args.ray_address,
-                     locations=locations)

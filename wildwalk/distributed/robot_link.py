@@ -17,55 +17,17 @@ import os
 import threading
 import time
 from pathlib import Path
-from typing import Any
 
 import grpc
 
 from wildwalk.actor import Actor
+from wildwalk.builders import build_env, build_policy
 from wildwalk.config import RunConfig
 from wildwalk.distributed.client import Backoff, GatewayClient, GatewayError, RemoteWeights, Spool, Uploader
 from wildwalk.errors import WildwalkError
 from wildwalk.types import Episode
 
 log = logging.getLogger(__name__)
-
-
-def make_robot_env(config: RunConfig, robot: str, seed: int, location: str | None):
-    """The run's environment around a simulated robot, or around the real OP3 (``robot="ros"``)."""
-    if robot == "sim":
-        if location is not None and config.train.env == "op3-court":
-            config = config.replace("train", location=location)
-        from wildwalk.training.inline import build_env
-
-        return build_env(config, seed=seed)
-    if robot == "ros":
-        if config.train.env != "op3-court":
-            raise WildwalkError(f"--robot ros drives the OP3; this run trains on {config.train.env!r}")
-        try:
-            from wildwalk.robot.ros_op3 import RosOP3, RosOP3Config
-            from wildwalk.robot.safety import SafetyConfig
-
-            # The camera only where the agent looks; the safety layer's rate bound from this run's action filter.
-            ros_robot = RosOP3(RosOP3Config(camera=config.train.agent == "vision"),
-                               SafetyConfig.for_task(config.task))  # connects and waits for first sensor messages
-            ros_robot.estop.listen_keyboard()  # e / q / space + Enter stops the policy at once (no-op without a tty)
-        except (ImportError, WildwalkError) as exc:
-            raise WildwalkError(f"--robot ros needs the ROS OP3 driver (wildwalk.robot.ros_op3) in a ROS 1 Python "
-                                f"environment with rospy and a running op3_manager: {exc}") from exc
-        from wildwalk.task.env import OP3CourtEnv
-
-        return OP3CourtEnv(agent=config.train.agent, config=config.task, robot=ros_robot,
-                           location=location or "lab")
-    raise WildwalkError(f"--robot must be 'sim' or 'ros', got {robot!r}")
-
-
-def build_policy(config: RunConfig, env, version: int, params: Any):
-    """The actor-side policy (encoder + policy networks only) for the run's config and this env's spaces."""
-    from wildwalk.agents.dmpo.acting import DMPOPolicy
-    from wildwalk.agents.dmpo.networks import make_networks
-
-    n = make_networks(config.dmpo, env.observation_space, int(env.action_space.shape[0]))
-    return DMPOPolicy(n.spec, n.encoder, n.policy, version, params)
 
 
 class RobotLink:
@@ -162,7 +124,7 @@ def run_robot(client: GatewayClient, spool_dir: str | os.PathLike, robot: str = 
     spool_dir.mkdir(parents=True, exist_ok=True)
     stop = stop or threading.Event()
     config = _run_config(client, spool_dir / "config.json", first_weights_timeout_s, max_backoff_s, stop)
-    env = make_robot_env(config, robot, seed=seed, location=location)
+    env = build_env(config, seed=seed, location=location, robot=robot)
     link = RobotLink(client, spool_dir, location=location or getattr(env.unwrapped, "location", None),
                      heartbeat_s=heartbeat_s, seed=seed, compress=config.replay.compress_episodes,
                      max_backoff_s=max_backoff_s)

@@ -7,8 +7,9 @@ runner with no local actors), a Ray learner, or a benchmark's bare episode store
 Every call authenticates first (a per-robot bearer token, :class:`~wildwalk.distributed.auth.TokenFile`); the
 robot's name comes from its token, never from what it says, so one robot cannot upload as another. An upload is
 acknowledged only after ``backend.insert_episode`` returned — i.e. after the episode file is fsynced and renamed —
-and each episode id is stored at most once, also when a robot retries an upload whose acknowledgement it lost, or
-two retries race. Everything refused is refused with a gRPC status whose details say why, and is logged with the
+and each episode id is stored at most once per robot, also when a robot retries an upload whose acknowledgement it
+lost, or two retries race. A robot's word is not trusted for what only the learner may decide: who sent the
+episode (its token says), and whether it is an evaluation episode (never, from a robot). Everything refused is refused with a gRPC status whose details say why, and is logged with the
 robot's name; a refused call never stops the server from serving the others.
 """
 
@@ -17,6 +18,7 @@ from __future__ import annotations
 import io
 import json
 import logging
+import math
 import threading
 import time
 import zipfile
@@ -34,15 +36,17 @@ from wildwalk.distributed.gateway import gateway_pb2 as pb
 from wildwalk.distributed.gateway import gateway_pb2_grpc as pb_grpc
 from wildwalk.distributed.robots import RobotRegistry
 from wildwalk.distributed.validation import EpisodeRejected, EpisodeSpec
+from wildwalk.replay.durable import WriteFailed
 from wildwalk.replay.store import decode_episode
 from wildwalk.types import Episode
 
 log = logging.getLogger(__name__)
 
-DEFAULT_HOST = "127.0.0.1"  # loopback unless told otherwise (design.md)
+DEFAULT_HOST = "127.0.0.1"  # loopback unless told otherwise: nothing listens on every interface unasked
 DEFAULT_PORT = 50051
 DEFAULT_MAX_EPISODE_BYTES = 256 << 20  # encoded (compressed) size: a long vision episode is tens of MB
 MAX_EPISODE_ID = 128
+MAX_HEARTBEAT_TEXT = 128  # characters of a heartbeat's location and state: each heartbeat is a line in robots.jsonl
 GRPC_MESSAGE_BYTES = 4 << 20
 
 
@@ -67,19 +71,21 @@ class LearnerBackend(Protocol):
         """(env steps, sgd steps)."""
 
 
-def known_episode_ids(paths: Iterable[Path]) -> set[str]:
-    """The episode ids already stored in ``paths`` (episode files). Reads only each file's small ``info`` member
-    (an ``.npz`` is a zip: members load lazily), so this is fast even for a long run; a damaged file is skipped —
-    the runner warns about it when it rebuilds replay."""
+def known_episode_ids(paths: Iterable[Path]) -> set[tuple[str, str]]:
+    """The (robot, episode id) pairs already stored in ``paths`` (episode files). Keyed by the robot too because an
+    id is the robot's choice: one robot must not be able to make the learner drop another's episode by reusing
+    its id. Reads only each file's small ``info`` member (an ``.npz`` is a zip: members load lazily), so this is
+    fast even for a long run; a damaged file is skipped — the runner warns about it when it rebuilds replay."""
     ids = set()
     for path in paths:
         try:
             with np.load(path, allow_pickle=False) as z:
-                episode_id = json.loads(z["info"].tobytes().decode()).get("episode_id")
+                info = json.loads(z["info"].tobytes().decode())
+            episode_id, robot = info.get("episode_id"), info.get("robot") or info.get("actor")
         except Exception:  # noqa: BLE001 — damaged file: not an id we hold
             continue
         if episode_id:
-            ids.add(str(episode_id))
+            ids.add((str(robot), str(episode_id)))
     return ids
 
 
@@ -91,12 +97,15 @@ class _Refused(Exception):
 
 class GatewayServicer(pb_grpc.GatewayServicer):
     def __init__(self, backend: LearnerBackend, tokens: TokenFile, registry: RobotRegistry,
-                 known_ids: Iterable[str] = (), max_episode_bytes: int = DEFAULT_MAX_EPISODE_BYTES):
+                 known_ids: Iterable[tuple[str, str]] = (), max_episode_bytes: int = DEFAULT_MAX_EPISODE_BYTES):
         self.backend, self.tokens, self.registry = backend, tokens, registry
+        if isinstance(max_episode_bytes, bool) or not isinstance(max_episode_bytes, int | float) \
+                or not math.isfinite(max_episode_bytes) or max_episode_bytes < 1:
+            raise ValueError(f"max_episode_bytes must be a positive finite number, got {max_episode_bytes!r}")
         self.max_episode_bytes = int(max_episode_bytes)
         self.max_decoded_bytes = 8 * self.max_episode_bytes  # zip-bomb guard: what the arrays may inflate to
-        self._stored: set[str] = set(known_ids)
-        self._id_locks: dict[str, threading.Lock] = {}
+        self._stored: set[tuple[str, str]] = set(known_ids)  # (robot from its token, episode id)
+        self._id_locks: dict[tuple[str, str], threading.Lock] = {}
         self._lock = threading.Lock()
         self._weights_cache: tuple[int, bytes] | None = None
         self.refusals: dict[str, int] = {}  # status code name -> count (for status displays and tests)
@@ -125,17 +134,21 @@ class GatewayServicer(pb_grpc.GatewayServicer):
     def UploadEpisode(self, request_iterator, context):
         robot = self._authenticate(context)
         try:
-            episode_id, data = self._receive(request_iterator)
-            if episode_id in self._stored:
+            episode_id, data = self._receive(robot, request_iterator)
+            if (robot, episode_id) in self._stored:
                 return self._ack(episode_id, duplicate=True)
             episode = self._decode(episode_id, data)
             episode.info["actor"] = robot  # who sent it is who its token says, whatever the file claims
             episode.info["robot"] = robot
+            # Only the learner's own evaluator makes evaluation episodes: a robot's claim would put its episodes
+            # in the evaluation curves and keep them out of the step count.
+            if episode.info.pop("eval", False):
+                episode.info["claimed_eval"] = True
             return self._store_once(robot, episode_id, episode)
         except _Refused as exc:
             self._refuse(context, robot, exc.code, exc.message)
 
-    def _receive(self, request_iterator) -> tuple[str, bytes]:
+    def _receive(self, robot: str, request_iterator) -> tuple[str, bytes]:
         first = next(request_iterator, None)
         if first is None:
             raise _Refused(grpc.StatusCode.INVALID_ARGUMENT, "empty upload: no chunk received")
@@ -147,7 +160,7 @@ class GatewayServicer(pb_grpc.GatewayServicer):
             raise _Refused(grpc.StatusCode.RESOURCE_EXHAUSTED,
                            f"episode {episode_id} is {total:,} bytes, over this learner's limit of "
                            f"{self.max_episode_bytes:,} bytes")
-        if episode_id in self._stored:
+        if (robot, episode_id) in self._stored:
             return episode_id, b""  # already stored: no need to read the rest
         digest = first.sha256
         buf = bytearray(first.data)
@@ -198,21 +211,29 @@ class GatewayServicer(pb_grpc.GatewayServicer):
         return episode
 
     def _store_once(self, robot: str, episode_id: str, episode: Episode):
+        key = (robot, episode_id)
         with self._lock:
-            id_lock = self._id_locks.setdefault(episode_id, threading.Lock())
+            id_lock = self._id_locks.setdefault(key, threading.Lock())
         with id_lock:  # a racing retry of the same id waits here, then finds it stored
             try:
-                if episode_id in self._stored:
+                if key in self._stored:
                     return self._ack(episode_id, duplicate=True)
+                # The backend raises only before anything is written (it validates, then stores, then counts), so
+                # each refusal below leaves nothing behind, and only a transient one tells the robot to retry.
                 try:
                     self.backend.insert_episode(episode)  # durable when it returns
                 except BackendClosed as exc:
                     raise _Refused(grpc.StatusCode.UNAVAILABLE, f"episode {episode_id} not taken: {exc}") from None
+                except WriteFailed as exc:
+                    raise _Refused(grpc.StatusCode.UNAVAILABLE,
+                                   f"episode {episode_id} not stored, try later: {exc}") from None
+                except ValueError as exc:  # EpisodeRejected, or the store's own check
+                    raise _Refused(grpc.StatusCode.INVALID_ARGUMENT, f"episode {episode_id} rejected: {exc}") from None
                 with self._lock:
-                    self._stored.add(episode_id)
+                    self._stored.add(key)
             finally:
                 with self._lock:
-                    self._id_locks.pop(episode_id, None)
+                    self._id_locks.pop(key, None)
         self.registry.episode_received(robot)
         log.info("stored episode %s from %s (%d steps)", episode_id, robot, len(episode))
         return self._ack(episode_id, duplicate=False)
@@ -238,6 +259,15 @@ class GatewayServicer(pb_grpc.GatewayServicer):
 
     def Heartbeat(self, request, context):
         robot = self._authenticate(context)
+        for name in ("location", "state"):
+            text = getattr(request, name)
+            if len(text) > MAX_HEARTBEAT_TEXT:
+                self._refuse(context, robot, grpc.StatusCode.INVALID_ARGUMENT,
+                             f"heartbeat field {name!r} is {len(text):,} characters, over the limit of "
+                             f"{MAX_HEARTBEAT_TEXT}")
+        if not math.isfinite(request.uptime_s):
+            self._refuse(context, robot, grpc.StatusCode.INVALID_ARGUMENT,
+                         f"heartbeat field 'uptime_s' must be finite, got {request.uptime_s}")
         self.registry.heartbeat(robot, location=request.location, uptime_s=request.uptime_s,
                                 episodes_finished=request.episodes_finished,
                                 spool_episodes=request.spool_episodes, policy_version=request.policy_version,

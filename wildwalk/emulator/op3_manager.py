@@ -43,11 +43,12 @@ from wildwalk.errors import ConfigError
 from wildwalk.realtime.stats import LoopStats
 from wildwalk.realtime.ticker import Ticker
 from wildwalk.robot import op3_ros_api as api
-from wildwalk.robot.base import JOINT_NAMES, NUM_JOINTS, SensorFrame
+from wildwalk.robot.base import IMAGE_SIZES, JOINT_NAMES, NUM_JOINTS, SensorFrame
 from wildwalk.robot.imu_filter import quat_from_accel
 from wildwalk.robot.joint_limits import WALK_READY
 from wildwalk.robot.motions import PAGES, KeyframePlayer
 from wildwalk.robot.transport import RosTransport, Transport, message_class
+from wildwalk.sim.locations import DEFAULT_LOCATION
 
 STARTS = ("stand", "front", "back")
 KNOWN_MODULES = (api.MODULE_NONE, api.MODULE_ACTION)
@@ -55,10 +56,10 @@ KNOWN_MODULES = (api.MODULE_NONE, api.MODULE_ACTION)
 
 @dataclasses.dataclass(frozen=True)
 class EmulatorConfig:
-    location: str = "lab"
+    location: str = DEFAULT_LOCATION
     seed: int = 0
     camera: bool = True
-    camera_size: int = 128  # square rgb8 frames; the driver reduces them to the agent's 64×64
+    camera_size: int = 128  # square rgb8 frames; the driver reduces them to the agent's image size
     camera_every: int = 1  # publish a camera frame every N ticks (20 Hz / N)
     sensor_noise: bool = True
     start: str = "stand"
@@ -69,8 +70,8 @@ class EmulatorConfig:
 
         if self.location not in LOCATIONS:
             raise ConfigError("location", self.location, " | ".join(LOCATIONS))
-        if self.camera_size not in (32, 48, 64, 84, 96, 128):
-            raise ConfigError("camera_size", self.camera_size, "32 | 48 | 64 | 84 | 96 | 128")
+        if self.camera_size not in IMAGE_SIZES:
+            raise ConfigError("camera_size", self.camera_size, " | ".join(map(str, IMAGE_SIZES)))
         if not (isinstance(self.camera_every, int) and self.camera_every >= 1):
             raise ConfigError("camera_every", self.camera_every, "an integer >= 1")
         if self.start not in STARTS:

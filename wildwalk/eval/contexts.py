@@ -20,6 +20,8 @@ from typing import Any
 
 import numpy as np
 
+from wildwalk.builders import run_context, run_location
+from wildwalk.config import RunConfig, evaluation_config
 from wildwalk.errors import ConfigError
 
 SIDES = ("right", "left")
@@ -64,8 +66,7 @@ def _extra_wall_layout(config):
     from wildwalk.sim.arena import make_layout
     from wildwalk.sim.locations import get_context, get_location
 
-    location = config.train.location or config.sim.location
-    return make_layout(get_location(location), get_context("extra-wall"), config.sim.court_size)
+    return make_layout(get_location(run_location(config)), get_context("extra-wall"), config.sim.court_size)
 
 
 def wall_reaction_start(layout, side: str) -> tuple[float, float, float]:
@@ -108,21 +109,15 @@ def court_geometry(config, context: EvalContext) -> dict[str, Any]:
             "removed_wall": wall if context.removed_wall else None}
 
 
-def training_context(config) -> str:
-    return config.train.context or (config.sim.context if config.sim is not None else "nominal")
-
-
-def make_eval_env(config, name: str | None, seed: int, side: str = "right"):
-    """The run's env under evaluation context ``name`` (None: the run's training context), wrapped in a
-    :class:`~wildwalk.eval.metrics.TrajectoryRecorder` on the OP3 court; returns (env, start pose or None)."""
-    from wildwalk.eval.metrics import TrajectoryRecorder
-    from wildwalk.training.inline import build_env
-
-    if config.train.env != "op3-court":
-        return build_env(config, seed=seed, context=name), None
-    context = get_eval_context(name or training_context(config))
+def eval_setup(config: RunConfig, name: str | None, side: str = "right"
+               ) -> tuple[RunConfig, EvalContext, tuple[float, float, float] | None]:
+    """How to build the OP3 court's env for evaluation context ``name`` (None: the run's training context): the
+    config to build it from (a wall-reaction context fixes every episode's start: teleport resets to that pose),
+    the context, and that start pose (None for the other contexts)."""
+    context = get_eval_context(name or run_context(config))
+    config = evaluation_config(config)
     start = None
     if context.wall_reaction:
         start = wall_reaction_start(_extra_wall_layout(config), side)
         config = config.replace("sim", start_pose=start).replace("task", reset_mode="teleport")
-    return TrajectoryRecorder(build_env(config, seed=seed, context=context.sim_context)), start
+    return config, context, start

@@ -21,21 +21,14 @@ from typing import Any
 
 import numpy as np
 
+from wildwalk.eval.curves import pyplot as _pyplot
+from wildwalk.eval.curves import smooth as _smooth
 from wildwalk.eval.metrics import read_trajectories
 from wildwalk.training.metrics import read_metrics
 
 AGENT_COLOURS = {"vision": "tab:green", "pose": "tab:blue", "blind": "tab:red"}  # as in the paper's Figure 4
 CONTEXT_TITLES = {"nominal": "open court (as in training)", "extra-wall": "court with an extra wall (unseen)"}
 HOUR = 3600.0
-
-
-def _pyplot():
-    import matplotlib
-
-    matplotlib.use("Agg")
-    import matplotlib.pyplot as plt
-
-    return plt
 
 
 def _save(fig, path: Path) -> Path:
@@ -220,8 +213,6 @@ def uptime_rewards(shared_run: Path, out: Path, single_run: Path | None = None, 
                    smooth: int = 10) -> Path:
     """Figure 5 right: episode return (trailing mean of ``smooth`` episodes) against each robot's own uptime —
     robots of ``shared_run`` (which pooled their data) versus the robot of ``single_run`` (alone)."""
-    from wildwalk.commands.plot import _smooth
-
     plt = _pyplot()
     fig, ax = plt.subplots(figsize=(7, 4.5))
     for i, (actor, r) in enumerate(per_robot(_training_rows(shared_run), gap_s).items()):

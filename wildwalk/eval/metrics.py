@@ -78,7 +78,7 @@ class TrajectoryRecorder(gymnasium.Wrapper):
         super().__init__(env)
         self.trajectories: list[Trajectory] = []
         self._current: dict[str, list] | None = None
-        self._dt = float(getattr(env.unwrapped.robot, "control_dt", 0.05))
+        self._dt = float(env.unwrapped.robot.control_dt)
 
     def reset(self, **kwargs):
         self._finish()

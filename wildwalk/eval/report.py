@@ -1,6 +1,6 @@
 """``wildwalk report``: everything about one run on one self-contained HTML page.
 
-The page holds the run's configuration, its learning curves (``wildwalk plot``), per-robot returns (Figure 5),
+The page holds the run's configuration, its learning curves (``wildwalk plot``, :mod:`wildwalk.eval.curves`), per-robot returns (Figure 5),
 Table 2 (``wildwalk eval`` in every context), the top-down trajectories (Figures 3 and 6) and a video of the latest
 policy. Why self-contained: images and video are embedded as data URIs, so the one file can be mailed, archived or
 opened on a machine without the run directory; each embedded asset also names the file it came from
@@ -52,7 +52,7 @@ def _table_html(table: dict[str, Any]) -> str:
 
 def ensure_evaluations(run_dir: Path, episodes: int, seed: int) -> None:
     """Evaluate (``wildwalk eval``) every context that has no saved evaluation yet, ``nominal`` first."""
-    from wildwalk.commands.eval import evaluate
+    from wildwalk.eval.evaluate import evaluate  # the simulator and JAX load only now
 
     done = latest_summaries(run_dir)
     for name in EVAL_CONTEXTS:
@@ -63,7 +63,7 @@ def ensure_evaluations(run_dir: Path, episodes: int, seed: int) -> None:
 def build_report(run_dir: Path, out: Path | None = None, episodes: int = 2, seed: int = 12345,
                  video: bool = True, video_steps: int | None = None) -> Path:
     """Write the run's report (default ``RUN/report.html``), producing missing evaluations, figures and video."""
-    from wildwalk.commands.plot import plot
+    from wildwalk.eval.curves import plot_run
     from wildwalk.eval.figures import court_figures, distributed_rewards, uptime_rewards
 
     run_dir = Path(run_dir)
@@ -75,7 +75,7 @@ def build_report(run_dir: Path, out: Path | None = None, episodes: int = 2, seed
 
     shown = html.escape(json.dumps(config, indent=2, sort_keys=True))
     sections = [f'<h2>Configuration</h2><pre id="config">{shown}</pre>']
-    curves = plot(run_dir)
+    curves = plot_run(run_dir)
     curves.append(distributed_rewards(run_dir, fig_dir / "fig5_rewards_per_robot.png"))
     curves.append(uptime_rewards(run_dir, fig_dir / "fig5_reward_vs_uptime.png"))
     captions = ["Episode return against environment steps.", "Episode return against experiment time.",

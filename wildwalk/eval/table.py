@@ -1,7 +1,7 @@
 """Table 2: a policy's evaluation in every context, as Markdown (to read) and JSON (to compare runs).
 
 Why built from the saved evaluation summaries: each row is exactly one ``wildwalk eval`` result
-(``RUN/eval/<context>-<time>.json``, written by :func:`wildwalk.commands.eval.evaluate`), so the table can never
+(``RUN/eval/<context>-<time>.json``, written by :func:`wildwalk.eval.evaluate.evaluate`), so the table can never
 disagree with the numbers ``wildwalk eval --json`` printed, and a report can rebuild it without re-running.
 """
 
@@ -80,14 +80,8 @@ def write_table(run_dir: Path) -> tuple[Path, Path, dict[str, Any]]:
 
 def evaluate_all_contexts(run_dir: Path, episodes: int, seed: int) -> dict[str, Any]:
     """``wildwalk eval`` in every context, ``nominal`` first (its turning bias places the wall-reaction wall)."""
-    from wildwalk.commands.eval import evaluate
+    from wildwalk.eval.evaluate import evaluate  # the simulator and JAX load only now
 
     for name in EVAL_CONTEXTS:
         evaluate(Path(run_dir), name, episodes, seed)
     return write_table(Path(run_dir))[2]
-
-
-def run_all_contexts(run_dir: Path, episodes: int, seed: int, as_json: bool = False) -> int:
-    table = evaluate_all_contexts(run_dir, episodes, seed)
-    print(json.dumps(table, sort_keys=True) if as_json else to_markdown(table), end="" if not as_json else "\n")
-    return 0

@@ -2,7 +2,7 @@
 
 Why these two views: the egocentric frame, shown at the resolution the policy gets it and enlarged without
 smoothing, is the policy's whole view of the world; the third-person view shows what the body does with it. The
-episode is an ordinary evaluation episode (mean action, :func:`~wildwalk.eval.contexts.make_eval_env`, so any
+episode is an ordinary evaluation episode (mean action, :func:`~wildwalk.eval.evaluate.make_eval_env`, so any
 evaluation context works), recorded by a wrapper that renders both views after every reset and step and streams
 them to imageio-ffmpeg (H.264, 20 frames per second: real time at the 20 Hz control rate).
 """
@@ -63,12 +63,12 @@ def record_video(run_dir: Path, out: Path, context: str | None = None, seed: int
     import imageio.v2 as imageio
 
     from wildwalk.actor import Actor
-    from wildwalk.config import RunConfig
-    from wildwalk.eval.contexts import make_eval_env, nominal_turn_rate, turning_side
-    from wildwalk.training.policy_file import load_latest_policy
+    from wildwalk.builders import load_policy, run_context
+    from wildwalk.eval.contexts import nominal_turn_rate, turning_side
+    from wildwalk.eval.evaluate import load_run_config, make_eval_env
 
     run_dir = Path(run_dir)
-    config = RunConfig.load(run_dir / "config.json")
+    config = load_run_config(run_dir)
     if config.train.env != "op3-court":
         raise WildwalkError("videos need the simulated OP3 court (this run trained on " + config.train.env + ")")
     env, _ = make_eval_env(config, context, seed, turning_side(nominal_turn_rate(run_dir)))
@@ -78,7 +78,7 @@ def record_video(run_dir: Path, out: Path, context: str | None = None, seed: int
     writer = imageio.get_writer(out, fps=fps, codec="libx264", quality=7, macro_block_size=16,
                                 ffmpeg_log_level="error")
     try:
-        policy, counters, ckpt = load_latest_policy(run_dir, config, env)
+        policy, counters, ckpt = load_policy(run_dir, config, env)
         env_steps = counters.get("env_steps")
         recorder = FrameRecorder(env, writer.append_data)
         actor = Actor(recorder, policy, None, actor_id="video", seed=seed, max_episode_steps=max_steps)
@@ -88,4 +88,4 @@ def record_video(run_dir: Path, out: Path, context: str | None = None, seed: int
         env.close()
     return {"path": str(out), "frames": recorder.frames, "fps": fps, "episode_length": len(episode),
             "episode_return": float(np.sum(episode.rewards)), "checkpoint": ckpt.name, "env_steps": env_steps,
-            "context": context or config.train.context or "nominal"}
+            "context": context or run_context(config)}

@@ -25,6 +25,7 @@ import time
 from typing import Protocol
 
 from wildwalk.errors import ConfigError
+from wildwalk.robot.base import BATTERY_LIFE_S
 
 
 class Operator(Protocol):
@@ -52,7 +53,7 @@ class UnattendedOperator:
 @dataclasses.dataclass(frozen=True)
 class OperationsConfig:
     robot_id: str = "op3"
-    battery_every_s: float = 1800.0  # robot on-time between battery-change prompts
+    battery_every_s: float = BATTERY_LIFE_S  # robot on-time between battery-change prompts
     log_path: str | None = None  # JSON-lines file; None keeps the events in memory only
 
     def __post_init__(self) -> None:

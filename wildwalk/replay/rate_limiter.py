@@ -87,6 +87,18 @@ class RateLimiter:
             self._cond.notify_all()
             return True
 
+    def acquire_sgd_steps(self, max_steps: int, timeout: float | None = None) -> int:
+        """Block until at least one SGD step is allowed, then count and return as many as are allowed, up to
+        ``max_steps`` (0 on close or timeout). Lets the learner run its steps in chunks of one jitted call."""
+        with self._cond:
+            ok = self._cond.wait_for(lambda: self._closed or self._learner_may_step(), timeout)
+            if not ok or self._closed:
+                return 0
+            n = min(int(max_steps), self.allowed_sgd_steps() - self._sgd_steps)
+            self._sgd_steps += n
+            self._cond.notify_all()
+            return n
+
     def close(self) -> None:
         """Wake every waiter; afterwards nobody blocks and no SGD step is granted."""
         with self._cond:

@@ -50,7 +50,9 @@ def _json_default(value):
 
 
 def encode_episode(episode: Episode, compress: bool = True) -> bytes:
-    """The episode as ``.npz`` bytes (also what a network gateway would send)."""
+    """The episode as ``.npz`` bytes (also what a network gateway would send). A pure codec: it casts actions,
+    rewards and discounts to float32 without judging them — :meth:`EpisodeStore.write` validates first, so that no
+    cast can hide what was wrong (``"nan"`` → NaN, ``1+1j`` → 1)."""
     arrays = {f"obs.{k}": np.asarray(v) for k, v in episode.observations.items()}
     arrays["actions"] = np.asarray(episode.actions, np.float32)
     arrays["rewards"] = np.asarray(episode.rewards, np.float32)
@@ -82,8 +84,24 @@ def decode_episode(data: bytes | Path | str) -> Episode:
     return episode
 
 
+# dtype kinds an episode's arrays may have: real numbers (bool, signed, unsigned, float). Anything else — complex,
+# strings, bytes, objects, dates — is refused, never cast: a cast turns "nan" into NaN and 1+1j into 1.
+_NUMERIC_KINDS = frozenset("biuf")
+_FLOAT32_MAX = float(np.finfo(np.float32).max)
+
+
 def validate_episode(episode: Episode) -> None:
-    """Raise ``ValueError`` unless the arrays have the shapes ``types.Episode`` documents."""
+    """Raise ``ValueError`` naming the field unless the arrays have the shapes ``types.Episode`` documents and
+    hold real numbers that survive being stored (actions, rewards and discounts as float32)."""
+    if not isinstance(episode.info, dict):
+        raise ValueError(f"info must be a dict, got {type(episode.info).__name__}")
+    arrays = {"actions": episode.actions, "rewards": episode.rewards, "discounts": episode.discounts,
+              **{f"observation {k!r}": v for k, v in episode.observations.items()}}
+    for name, value in arrays.items():
+        if not isinstance(value, np.ndarray):
+            raise ValueError(f"{name} must be a NumPy array, got {type(value).__name__}")
+        if value.dtype.kind not in _NUMERIC_KINDS:
+            raise ValueError(f"{name} has dtype {value.dtype}: only real numbers (bool, int, float) are accepted")
     t = len(episode)
     if episode.actions.ndim != 2:
         raise ValueError(f"actions must be (T, A), got shape {episode.actions.shape}")
@@ -96,6 +114,23 @@ def validate_episode(episode: Episode) -> None:
     for key, value in episode.observations.items():
         if value.shape[:1] != (t + 1,):
             raise ValueError(f"observation {key!r} has {value.shape[:1]} entries, expected T+1={t + 1}")
+    for name in ("actions", "rewards", "discounts"):  # stored as float32: a bigger value would become inf
+        value = arrays[name]
+        if value.dtype.kind == "f" and value.dtype.itemsize > 4 \
+                and np.any(np.isfinite(value) & (np.abs(value) > _FLOAT32_MAX)):
+            raise ValueError(f"{name} holds finite values beyond float32's range (they would be stored as inf)")
+
+
+def check_finite(episode: Episode) -> None:
+    """Raise ``ValueError`` naming the first array with a NaN or inf. Not part of :func:`validate_episode`: a
+    robot's spool must keep what it collected, and an episode ended by a sensor fault (``info.invalid``) may hold
+    the non-finite frame that ended it; what may be trained on must pass this."""
+    arrays = {"actions": episode.actions, "rewards": episode.rewards, "discounts": episode.discounts,
+              **{f"observation {k!r}": v for k, v in episode.observations.items()}}
+    for name, value in arrays.items():
+        if value.dtype.kind == "f" and not np.all(np.isfinite(value)):
+            raise ValueError(f"{name} holds non-finite values (NaN or inf); an episode ended by a sensor fault "
+                             "must carry info.invalid=true")
 
 
 class EpisodeStore:
@@ -125,7 +160,8 @@ class EpisodeStore:
         return len(self._indexed())
 
     def write(self, episode: Episode) -> Path:
-        """Store ``episode`` durably and return its path. When this returns, the episode survives a crash."""
+        """Store ``episode`` durably and return its path. When this returns, the episode survives a crash.
+        Raises ``ValueError`` (nothing written) for an episode :func:`validate_episode` refuses."""
         validate_episode(episode)
         data = encode_episode(episode, self.compress)
         with self._lock:
@@ -150,6 +186,8 @@ class EpisodeStore:
                 with np.load(path, allow_pickle=False) as z:
                     length = int(z["rewards"].shape[0])
                     info = json.loads(z["info"].tobytes().decode())
+                if not isinstance(info, dict):
+                    raise ValueError(f"info is a JSON {type(info).__name__}, not an object")
             except Exception as exc:  # noqa: BLE001
                 self._warn(path, exc)
                 continue

@@ -22,6 +22,11 @@ JOINT_NAMES: tuple[str, ...] = (
 )  # fmt: skip
 NUM_JOINTS = len(JOINT_NAMES)
 
+CONTROL_DT = 0.05  # s: the paper's 20 Hz control, on the simulated and the real robot alike
+IMAGE_SIZE = 64  # the side of the square RGB frames the vision agent sees by default (the paper's 64x64)
+IMAGE_SIZES = (32, 48, 64, 84, 96, 128)  # the sizes the camera and the image encoder are set up for
+BATTERY_LIFE_S = 1800.0  # s of robot on-time: an OP3 battery lasts about 30 minutes of walking
+
 
 @dataclasses.dataclass(frozen=True)
 class SensorFrame:
@@ -39,7 +44,7 @@ class SensorFrame:
     accel: np.ndarray  # (3,) specific force measured by the accelerometer (≈ +9.81 along "up" at rest)
     gyro: np.ndarray  # (3,) angular velocity
     orientation: np.ndarray  # (4,) quaternion w, x, y, z; yaw component not meaningful (see above)
-    image: np.ndarray | None = None  # (64, 64, 3) uint8 egocentric RGB, None when the camera is off
+    image: np.ndarray | None = None  # (image_size, image_size, 3) uint8 egocentric RGB, None when the camera is off
 
     def is_finite(self) -> bool:
         """True when every numeric field is finite: a NaN sensor must stop the episode, never reach a gradient."""
@@ -58,9 +63,11 @@ class Robot(Protocol):
 
     A control period is ``control_dt`` seconds (0.05 s, 20 Hz). ``act`` sends joint position targets and returns
     the sensor frame at the next tick: the simulator advances its physics, the real robot waits on its clock.
+    ``image_size`` is the side of the square camera frames it delivers (the vision agent's observation follows it).
     """
 
     control_dt: float
+    image_size: int
 
     def observe(self) -> SensorFrame:
         """The most recent sensor frame, without moving."""

@@ -2,8 +2,8 @@
 
 Data and player are separate on purpose: the keyframes (``PAGES``) may be re-tuned to raise the stand-up success
 rate, while :class:`KeyframePlayer` is pure (time in, joint targets out) so the simulator and the real-robot driver
-share it unchanged. Keyframes come from ROBOTIS ``op3_action_module/data/motion_4095.bin`` (decoded, see
-``op3_facts.md``): each says how long the move to it takes and how long to hold it afterwards.
+share it unchanged. Keyframes come from ROBOTIS ``op3_action_module/data/motion_4095.bin`` (the action-page file,
+decoded): each says how long the move to it takes and how long to hold it afterwards.
 
 The real action module moves between keyframes with trapezoidal velocity profiles; the default here is a cosine
 (smooth-step) profile, which starts and stops each segment at zero velocity like the trapezoid and was the one
@@ -13,6 +13,7 @@ checked in MuJoCo. ``profile="trapezoid"`` is available for matching the hardwar
 from __future__ import annotations
 
 import dataclasses
+import math
 from collections.abc import Sequence
 
 import numpy as np
@@ -41,13 +42,14 @@ class Keyframe:
 class Motion:
     """An action page: a name and its keyframes, played from whatever pose the robot is in."""
 
-    page: int
+    page: int  # the ROBOTIS action page; 0 for wildwalk's own motions, played through ``Robot.act``
     name: str
     keyframes: tuple[Keyframe, ...]
 
 
 def _pose(text: str) -> tuple[float, ...]:
-    """A pose written as in op3_facts.md: 20 numbers, '|' separating head, arms and legs for readability."""
+    """A pose as 20 joint angles (rad, :data:`~wildwalk.robot.base.JOINT_NAMES` order), '|' separating head, arms and
+    legs for readability."""
     return tuple(float(v) for v in text.replace("|", " ").split())
 
 
@@ -78,6 +80,96 @@ PAGES: dict[int, Motion] = {
         ),
     ),
 }  # fmt: skip
+
+# Joint indices (actuator order) the turning step moves.
+_L_HIP_YAW, _L_HIP_ROLL, _L_HIP_PITCH, _L_KNEE, _L_ANK_PITCH, _L_ANK_ROLL = range(8, 14)
+_R_HIP_YAW, _R_HIP_ROLL, _R_HIP_PITCH, _R_KNEE, _R_ANK_PITCH, _R_ANK_ROLL = range(14, 20)
+
+
+@dataclasses.dataclass(frozen=True)
+class TurnStepParams:
+    """The shape of one turning step cycle, in radians and seconds (defaults found by a parameter search in the
+    simulated OP3: about 23° per 0.9 s cycle on the nominal robot and 21° on the worn ``robot3``, torso tilt
+    under 12°, the feet drifting under 8 cm over a half turn, no fall in 16 half turns of each)."""
+
+    hip_yaw: float = 0.3  # stance hip yaw swing per step: the body turns by about this much per cycle
+    lift: float = 0.3  # swing-leg flexion: hip pitch by this, knee by twice this, ankle pitch by this
+    shift: float = 0.1  # hip roll towards the stance side (the safe ranges cut the stance hip's share to 0.04)
+    ankle_shift: float = 1.0  # ankle roll as a multiple of ``shift``: tilts the body over the stance foot
+    phase_s: float = 0.1  # each of the nine moves of a cycle
+
+
+def _lifted(q: np.ndarray, side: str, h: float) -> np.ndarray:
+    q = q.copy()
+    if side == "left":  # left leg: hip pitch negative, knee and ankle pitch positive flex it
+        q[_L_HIP_PITCH] -= h
+        q[_L_KNEE] += 2 * h
+        q[_L_ANK_PITCH] += h
+    else:  # the right leg mirrors every sign
+        q[_R_HIP_PITCH] += h
+        q[_R_KNEE] -= 2 * h
+        q[_R_ANK_PITCH] -= h
+    return q
+
+
+def _shifted(q: np.ndarray, d: float, ankle: float) -> np.ndarray:
+    """Both hip rolls and ankle rolls by ``d`` (> 0 leans the body over the left foot)."""
+    q = q.copy()
+    q[[_L_HIP_ROLL, _R_HIP_ROLL]] += d
+    q[[_L_ANK_ROLL, _R_ANK_ROLL]] += ankle * d
+    return q
+
+
+def turn_step(direction: int, params: TurnStepParams = TurnStepParams()) -> Motion:
+    """One cycle of turning in place (``direction`` +1 left, -1 right), about the walk-ready pose.
+
+    Why a scripted turn: reset-free training needs a way off a wall the robot stopped against (a blind robot
+    that restarts facing a wall learns to stand there), and a robot can only change its heading by stepping.
+    The cycle leans over the stance foot (the inner one of the turn), lifts the other, twists the stance hip
+    (the body turns about the planted foot, the lifted leg turning with it), puts the foot down, leans over it,
+    lifts the first foot and untwists its hip in the air, and returns to walk-ready. Every target lies inside the
+    policy's safe ranges (they are clipped to them like the policy's), so it is played through ``robot.act`` on
+    the simulated and the real robot alike, with the safety layer in the loop.
+    """
+    if direction not in (1, -1):
+        raise ConfigError("direction", direction, "+1 (left) | -1 (right)")
+    p = params
+    stance, swing = ("left", "right") if direction > 0 else ("right", "left")
+    yaw = _L_HIP_YAW if direction > 0 else _R_HIP_YAW
+    # The body turns left when the left hip yaw grows with the left foot planted; on the right leg the model's
+    # hip yaw axis makes a negative angle turn the body right.
+    twist = p.hip_yaw if direction > 0 else -p.hip_yaw
+    d = p.shift * direction
+    base = np.asarray(WALK_READY, dtype=np.float64)
+    poses = []
+    q = _shifted(base, d, p.ankle_shift)
+    poses.append(q)  # lean over the stance foot
+    q = _lifted(q, swing, p.lift)
+    poses.append(q)  # lift the swing foot
+    q = q.copy()
+    q[yaw] += twist
+    poses.append(q)  # twist the stance hip: the body turns
+    q = _shifted(_lifted(_shifted(q, -d, p.ankle_shift), swing, -p.lift), d, p.ankle_shift)
+    poses.append(q)  # put the swing foot down
+    q = _shifted(q, -2 * d, p.ankle_shift)
+    poses.append(q)  # lean over the other foot
+    q = _lifted(q, stance, p.lift)
+    poses.append(q)  # lift the first foot
+    q = q.copy()
+    q[yaw] -= twist
+    poses.append(q)  # untwist its hip in the air
+    q = _lifted(q, stance, -p.lift)
+    poses.append(q)  # put it down
+    poses.append(_shifted(q, d, p.ankle_shift))  # back to walk-ready
+    name = f"turn {'left' if direction > 0 else 'right'}, one step cycle"
+    return Motion(0, name, tuple(Keyframe(p.phase_s, tuple(float(v) for v in pose)) for pose in poses))
+
+
+def sample_at_control_rate(player: "KeyframePlayer", control_dt: float) -> list[np.ndarray]:
+    """The joint targets of a motion at each control tick after its start, the last one at its end."""
+    ticks = max(1, int(math.ceil(player.duration / control_dt - 1e-9)))
+    return [player(min((i + 1) * control_dt, player.duration)) for i in range(ticks)]
+
 
 PROFILES = ("cosine", "trapezoid")
 

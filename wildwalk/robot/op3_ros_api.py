@@ -2,7 +2,7 @@
 
 One module for both sides of the wire — the driver (:mod:`wildwalk.robot.ros_op3`) and the emulator
 (:mod:`wildwalk.emulator`) — so that they cannot disagree about a name or a field. Names follow ROBOTIS-OP3's
-``op3_manager`` (ROS 1; the ROS 2 branch keeps them) and ``usb_cam_node``; see ``op3_facts.md``.
+``op3_manager`` (ROS 1; the ROS 2 branch keeps them) and ``usb_cam_node``, as ROBOTIS's OP3 packages define them.
 
 What differs from the real robot, and why:
 

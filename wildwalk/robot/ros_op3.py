@@ -34,14 +34,11 @@ from wildwalk.realtime.loop import ControlLoop, SensorReading
 from wildwalk.realtime.stats import LoopStats
 from wildwalk.robot import camera_image
 from wildwalk.robot import op3_ros_api as api
-from wildwalk.robot.base import NUM_JOINTS, SensorFrame
+from wildwalk.robot.base import CONTROL_DT, IMAGE_SIZE, IMAGE_SIZES, NUM_JOINTS, SensorFrame
 from wildwalk.robot.imu_filter import ImuFilterConfig, MahonyFilter
 from wildwalk.robot.motions import PAGES, KeyframePlayer
 from wildwalk.robot.safety import SafetyConfig, SafetyLayer
 from wildwalk.robot.transport import RosTransport, Transport, TransportError, message_class
-
-CONTROL_DT = 0.05
-
 
 @dataclasses.dataclass(frozen=True)
 class RosOP3Config:
@@ -50,7 +47,7 @@ class RosOP3Config:
     robot_id: str = "op3"
     node_name: str = "wildwalk_op3"
     camera: bool = True
-    image_size: int = 64
+    image_size: int = IMAGE_SIZE  # frames are centre-cropped and averaged down to this square size
     control_dt: float = CONTROL_DT
     stale_after_s: float = 0.2  # joint or IMU message older than this: the link or op3_manager stalled
     connect_timeout_s: float = 15.0  # first sensor messages must arrive within this
@@ -64,8 +61,8 @@ class RosOP3Config:
     def __post_init__(self) -> None:
         if not self.robot_id or not isinstance(self.robot_id, str):
             raise ConfigError("robot_id", self.robot_id, "a non-empty string")
-        if self.image_size not in (32, 48, 64, 84, 96, 128):
-            raise ConfigError("image_size", self.image_size, "32 | 48 | 64 | 84 | 96 | 128")
+        if self.image_size not in IMAGE_SIZES:
+            raise ConfigError("image_size", self.image_size, " | ".join(map(str, IMAGE_SIZES)))
         if not 0.005 <= self.control_dt <= 0.2:
             raise ConfigError("control_dt", self.control_dt, "seconds in [0.005, 0.2]")
         if not self.stale_after_s > self.control_dt:
@@ -154,6 +151,7 @@ class RosOP3:
                  transport: Transport | None = None, estop: EStop | None = None):
         self.config = config
         self.control_dt = config.control_dt
+        self.image_size = config.image_size
         self._owns_transport = transport is None
         self.transport = RosTransport(config.node_name) if transport is None else transport
         self.estop = EStop() if estop is None else estop

@@ -13,6 +13,9 @@ have produced, so sim and real see the same task behaviour:
   a servo;
 - **inclination stop**: beyond ``max_inclination`` (tilt from vertical, from the shared IMU filter's estimate) the
   robot is falling or down; commands are replaced by the last safe pose so the policy cannot flail on the floor;
+- **orientation faults**: no orientation, a non-finite one or one that is not a unit quaternion (a NaN or zeroed IMU
+  message) hold the last safe pose — the inclination stop cannot tell whether the robot is falling, so the layer
+  fails closed rather than let commands through unchecked;
 - **non-finite commands** are replaced by the last safe pose;
 - **holds**: an emergency stop, stale sensors, no new command by the tick (a late or stalled policy) — the last
   safe pose is sent again. :meth:`SafetyLayer.hold_pose` re-anchors it (after a get-up played by the robot's own
@@ -36,7 +39,9 @@ from wildwalk.robot.joint_limits import JOINT_LOWER, JOINT_UPPER, WALK_READY
 from wildwalk.task.attitude import inclination
 from wildwalk.task.config import TaskConfig
 
-HOLD_REASONS = ("estop", "stale_sensors", "no_command", "inclination", "non_finite")
+HOLD_REASONS = ("estop", "stale_sensors", "no_command", "inclination", "bad_orientation", "non_finite")
+# A unit quaternion has norm 1; an IMU estimate this far off it is no estimate (a zeroed or garbled message).
+ORIENTATION_NORM_TOLERANCE = 0.1
 
 
 @dataclasses.dataclass(frozen=True)
@@ -97,12 +102,17 @@ class SafetyLayer:
     def filter(self, requested: np.ndarray | None, orientation: np.ndarray | None,
                hold: str | None = None) -> SafeCommand:
         """The command to send this tick. ``requested`` None means no new command arrived in time (the policy is
-        late or idle: hold); ``hold`` names an outside reason to hold (``"estop"``, ``"stale_sensors"``)."""
+        late or idle: hold); ``hold`` names an outside reason to hold (``"estop"``, ``"stale_sensors"``);
+        ``orientation`` is the IMU's unit quaternion (w, x, y, z) — None or a faulty one holds."""
         reason = hold
         if reason is None and requested is None:
             reason = "no_command"
-        if reason is None and orientation is not None and np.all(np.isfinite(orientation)):
-            if inclination(np.asarray(orientation, dtype=np.float64)) > self.config.max_inclination:
+        if reason is None:
+            q = None if orientation is None else np.asarray(orientation, dtype=np.float64)
+            if q is None or q.shape != (4,) or not np.all(np.isfinite(q)) \
+                    or abs(float(np.linalg.norm(q)) - 1.0) > ORIENTATION_NORM_TOLERANCE:
+                reason = "bad_orientation"
+            elif inclination(q / np.linalg.norm(q)) > self.config.max_inclination:
                 reason = "inclination"
         q = None
         if reason is None:

@@ -26,15 +26,21 @@ import mujoco  # noqa: E402
 
 from wildwalk.errors import ConfigError  # noqa: E402
 from wildwalk.robot import joint_limits  # noqa: E402
-from wildwalk.robot.base import NUM_JOINTS, SensorFrame  # noqa: E402
+from wildwalk.robot.base import CONTROL_DT, IMAGE_SIZE, IMAGE_SIZES, NUM_JOINTS, SensorFrame  # noqa: E402
 from wildwalk.robot.imu_filter import MahonyFilter  # noqa: E402
 from wildwalk.robot.joint_limits import WALK_READY  # noqa: E402
 from wildwalk.robot.motions import PAGES, KeyframePlayer  # noqa: E402
 from wildwalk.sim.arena import World, build_world, randomize_appearance  # noqa: E402
-from wildwalk.sim.locations import CONTEXTS, LOCATIONS, get_context, get_location  # noqa: E402
+from wildwalk.sim.locations import (  # noqa: E402
+    CONTEXTS,
+    DEFAULT_CONTEXT,
+    DEFAULT_LOCATION,
+    LOCATIONS,
+    get_context,
+    get_location,
+)
 from wildwalk.sim.render import Renderer  # noqa: E402
 
-CONTROL_DT = 0.05
 ENCODER_RESOLUTION = 2 * math.pi / 4096  # XM430-W350: 4096 steps per turn
 
 
@@ -42,14 +48,14 @@ ENCODER_RESOLUTION = 2 * math.pi / 4096  # XM430-W350: 4096 steps per turn
 class SimConfig:
     """Everything that shapes a simulated robot; defaults in one place, checked on construction."""
 
-    location: str = "lab"
-    context: str = "nominal"
+    location: str = DEFAULT_LOCATION
+    context: str = DEFAULT_CONTEXT
     camera: bool = True
     sensor_noise: bool = True
     latency_s: float = 0.02  # command delay: ROS message + op3_manager's 8 ms cycle + servo bus
     court_size: tuple[float, float] | None = None  # None: the location's
     timestep: float = 0.005  # physics; must divide the 50 ms control period
-    image_size: int = 64
+    image_size: int = IMAGE_SIZE  # camera frames are image_size x image_size RGB (the vision agent's input)
     settle_s: float = 1.0  # physics time the robot stands still after being placed, before the episode starts
     start_margin: float = 0.5  # m: start positions keep at least this far from every wall
     gyro_noise: float = 0.01  # rad/s, std per frame
@@ -75,8 +81,8 @@ class SimConfig:
             len(self.court_size) != 2 or not all(1.5 <= float(s) <= 20 for s in self.court_size)
         ):
             raise ConfigError("court_size", self.court_size, "None or two side lengths in metres, each in [1.5, 20]")
-        if self.image_size not in (32, 48, 64, 84, 96, 128):
-            raise ConfigError("image_size", self.image_size, "32 | 48 | 64 | 84 | 96 | 128")
+        if self.image_size not in IMAGE_SIZES:
+            raise ConfigError("image_size", self.image_size, " | ".join(map(str, IMAGE_SIZES)))
         for name in ("settle_s", "start_margin", "gyro_noise", "gyro_bias_std", "accel_noise", "encoder_noise_ticks"):
             if not getattr(self, name) >= 0:
                 raise ConfigError(name, getattr(self, name), "a number >= 0")
@@ -104,6 +110,7 @@ class SimOP3:
 
     def __init__(self, config: SimConfig = SimConfig(), seed: int | None = None):
         self.config = config
+        self.image_size = config.image_size
         self._rng = np.random.default_rng(seed)
         self.world: World = build_world(get_location(config.location), get_context(config.context),
                                         config.court_size, config.timestep)

@@ -16,6 +16,10 @@ import dataclasses
 
 from wildwalk.errors import ConfigError
 
+# Where and under which conditions a robot runs when nothing says otherwise: the training court, as trained.
+DEFAULT_LOCATION = "lab"
+DEFAULT_CONTEXT = "nominal"
+
 PATTERNS = ("solid", "checker", "stripes", "diagonal", "grid", "dots", "noise", "gradient", "tiles", "plaid", "rings")
 
 

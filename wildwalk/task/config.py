@@ -12,9 +12,11 @@ import dataclasses
 import math
 
 from wildwalk.errors import ConfigError
+from wildwalk.robot.base import BATTERY_LIFE_S
 
 AGENTS = ("vision", "pose", "blind")
 RESET_MODES = ("standup", "teleport")
+RESET_TURNS = ("random", "none")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -63,10 +65,17 @@ class TaskConfig:
     standup_settle_frames: int = 4  # ... for this many consecutive frames
     standup_upright_inclination: float = math.radians(25.0)  # stood up when the torso is within this of vertical
     standup_check_s: float = 0.5  # hold the final pose this long before judging whether it stood up
+    # Reset-free only: after the stand-up (or a time-limit cut-off) turn in place by a random angle, so that an
+    # episode does not start facing the wall the last one ended at (wildwalk.task.turn). "none": stay as it is.
+    reset_turn: str = "random"
+    turn_min_deg: float = 30.0
+    turn_max_deg: float = 180.0
+    turn_max_cycles: int = 12  # step cycles (about 0.9 s and 20-25 degrees each) at most per turn
+    turn_abort_inclination: float = math.radians(30.0)  # stop turning when the torso tilts this far
 
     # --- experiment time (paper: includes get-ups, pauses between episodes, battery changes) ---
     inter_episode_pause_s: float = 1.0  # modelled pause per episode in simulation (weights sync, episode upload)
-    battery_change_every_s: float = 1800.0  # a battery lasts roughly 30 min on the real OP3
+    battery_change_every_s: float = BATTERY_LIFE_S  # a battery lasts roughly 30 min on the real OP3
     battery_change_s: float = 0.0  # time one battery change takes; 0 disables the model (simulation default)
 
     # --- robustness ---
@@ -89,11 +98,12 @@ class TaskConfig:
                 raise ConfigError(name, v, "an integer > 0")
 
         for name in ("history_length", "max_episode_steps", "standup_attempts", "standup_settle_frames",
-                     "frozen_sensor_frames"):
+                     "frozen_sensor_frames", "turn_max_cycles"):
             positive_int(name)
         for name in ("heading_window_s", "max_reward_speed", "velocity_window_s", "stance_full_height",
                      "stance_zero_height", "gate_full_tilt", "gate_zero_tilt", "standup_settle_s",
-                     "standup_settle_gyro", "standup_check_s", "battery_change_every_s"):
+                     "standup_settle_gyro", "standup_check_s", "battery_change_every_s", "turn_max_deg",
+                     "turn_abort_inclination"):
             positive(name)
         for name in ("w_velocity", "w_upright", "w_turning", "fall_penalty", "inter_episode_pause_s",
                      "battery_change_s"):
@@ -116,6 +126,10 @@ class TaskConfig:
             raise ConfigError("stance_gates_upright", self.stance_gates_upright, "true | false")
         if self.reset_mode not in RESET_MODES:
             raise ConfigError("reset_mode", self.reset_mode, " | ".join(RESET_MODES))
+        if self.reset_turn not in RESET_TURNS:
+            raise ConfigError("reset_turn", self.reset_turn, " | ".join(RESET_TURNS))
+        if not (isinstance(self.turn_min_deg, int | float) and 0 <= self.turn_min_deg <= self.turn_max_deg <= 360):
+            raise ConfigError("turn_min_deg", self.turn_min_deg, f"degrees in [0, turn_max_deg={self.turn_max_deg}]")
 
     def replace(self, **changes: object) -> TaskConfig:
         """A copy with some fields changed (validated again)."""

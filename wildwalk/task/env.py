@@ -55,6 +55,7 @@ from gymnasium import spaces
 from wildwalk.errors import ConfigError
 from wildwalk.robot.base import NUM_JOINTS, Robot, SensorFrame
 from wildwalk.robot.joint_limits import JOINT_LOWER, JOINT_UPPER, WALK_READY
+from wildwalk.sim.locations import DEFAULT_CONTEXT, DEFAULT_LOCATION
 from wildwalk.task import reward as reward_fns
 from wildwalk.task import termination
 from wildwalk.task.actions import SafeActionPipeline
@@ -64,6 +65,7 @@ from wildwalk.task.config import AGENTS, TaskConfig
 from wildwalk.task.heading import HeadingEstimator, heading_change_features
 from wildwalk.task.history import ProprioHistory, proprio_size
 from wildwalk.task.standup import StandUpController, StandUpReport
+from wildwalk.task.turn import TurnController, TurnReport
 from wildwalk.task.velocity import VelocityEstimator
 
 IMAGE_SHAPE = (64, 64, 3)
@@ -91,8 +93,8 @@ class OP3CourtEnv(gymnasium.Env):
     def __init__(
         self,
         agent: str = "vision",
-        context: str = "nominal",
-        location: str = "lab",
+        context: str = DEFAULT_CONTEXT,
+        location: str = DEFAULT_LOCATION,
         seed: int | None = None,
         reset_mode: str | None = None,
         config: TaskConfig | None = None,
@@ -125,7 +127,7 @@ class OP3CourtEnv(gymnasium.Env):
             "proprio": spaces.Box(-np.inf, np.inf, (proprio_size(config.history_length),), np.float32)
         }
         if agent == "vision":
-            obs_spaces["pixels"] = spaces.Box(0, 255, (NUM_FRAMES, *IMAGE_SHAPE), np.uint8)
+            obs_spaces["pixels"] = spaces.Box(0, 255, (NUM_FRAMES, robot.image_size, robot.image_size, 3), np.uint8)
         if agent == "pose":
             obs_spaces["pose"] = spaces.Box(-np.inf, np.inf, (POSE_SIZE,), np.float32)
         self.observation_space = spaces.Dict(obs_spaces)
@@ -136,10 +138,12 @@ class OP3CourtEnv(gymnasium.Env):
         self._actions = SafeActionPipeline(JOINT_LOWER, JOINT_UPPER, WALK_READY, config.action_filter)
         self._heading = HeadingEstimator(self._window_steps, dt)
         self._velocity = VelocityEstimator(dt)
-        self._paid_speed = reward_fns.ForwardSpeedWindow(max(1, int(round(config.velocity_window_s / dt))))
+        self._reward = reward_fns.RewardFunction(config, dt)
         self._history = ProprioHistory(config.history_length)
         self._pixels: collections.deque[np.ndarray] = collections.deque(maxlen=NUM_FRAMES)
         self._standup = StandUpController(config)
+        self._turner = TurnController(config)
+        self._last_turn: TurnReport | None = None
         self.clock = ExperimentClock(config)
 
         self._frame: SensorFrame | None = None
@@ -180,13 +184,15 @@ class OP3CourtEnv(gymnasium.Env):
         self._last_command = self._actions.filter.state.copy()
         self._heading.reset(clean)
         self._velocity.reset(clean)
-        self._paid_speed.reset()
+        self._reward.reset()
         self._history.reset(**self._entry(clean, self._last_command, np.zeros(3)))
         self._pixels.clear()
         for _ in range(NUM_FRAMES):
             self._pixels.append(self._image(clean))
         info = self._info(clean, np.zeros(3), None, sensor_fault=None if frame.is_finite() else "nan")
         info["standup"] = None if report is None else report.as_info()
+        info["turn"] = None if self._last_turn is None else self._last_turn.as_info()
+        self._last_turn = None
         return self._observation(clean), info
 
     def step(self, action):
@@ -209,15 +215,11 @@ class OP3CourtEnv(gymnasium.Env):
         self._pixels.append(self._image(clean))
 
         uz = up_z(clean.orientation)
-        # Only motion made on its feet counts (sitting and diving move the estimate, not the robot walking), and
-        # the speed paid is the mean over the last 0.5 s: net motion, not sway. See wildwalk.task.reward.
-        gate = reward_fns.velocity_gate(self._velocity.support_height, inclination(clean.orientation), self.config)
-        paid_speed = self._paid_speed.update(gate * float(velocity[0]))
-        terms = reward_fns.reward_terms(paid_speed, uz, delta, self.config, self._velocity.support_height)
-        reward = reward_fns.combine(terms, self.config) if fault is None else 0.0
         terminated = fault is None and termination.terminated(uz, self.config)
-        if terminated:
-            reward -= self.config.fall_penalty  # sensor-derived like the fall itself (wildwalk.task.reward)
+        # The env only measures; gate, window, clip, terms and fall penalty are all wildwalk.task.reward's.
+        paid = self._reward.step(float(velocity[0]), self._velocity.support_height, uz, delta, terminated,
+                                 sensor_fault=fault is not None)
+        reward, terms = paid.reward, paid.terms
         truncated = fault is not None or termination.truncated(self._steps, self.config)
         self._last_terminated = terminated
         info = self._info(clean, velocity, terms, sensor_fault=fault)
@@ -265,16 +267,17 @@ class OP3CourtEnv(gymnasium.Env):
         frame = self.robot.observe()
         down = not frame.is_finite() or termination.fallen(up_z(frame.orientation),
                                                           self.config.standup_upright_inclination)
-        if not (self._last_terminated or down):
-            if self._sim is not None:
-                frame = self._sim.new_episode(teleport=False)  # new textures; the robot stays where it is
-            return frame, None
-        report = self._standup.recover(self.robot, frame)
-        if self._sim is not None:
-            # A robot that did not get up in time is teleported: on hardware a person would help it up.
-            frame = self._sim.new_episode(teleport=not report.success)
-        else:
+        report = None
+        if self._last_terminated or down:
+            report = self._standup.recover(self.robot, frame)
             frame = report.frame
+        if (report is None or report.success) and self.config.reset_turn == "random":
+            self._last_turn = self._turner.turn(self.robot, frame, self._turner.random_angle(self.np_random))
+            frame = self._last_turn.frame
+        if self._sim is not None:
+            # New textures; the robot stays where it is — unless it did not get up in time, when it is teleported:
+            # on hardware a person would help it up.
+            frame = self._sim.new_episode(teleport=report is not None and not report.success)
         return frame, report
 
     # ------------------------------------------------------------------ observation pieces

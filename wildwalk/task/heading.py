@@ -1,6 +1,6 @@
 """Heading estimate by integrating the gyro, and the heading change over the last 500 ms (Table 1, 2 numbers).
 
-Why integrate the gyro: the real OP3's IMU reports no yaw (op3_facts.md), so the only heading the robot itself
+Why integrate the gyro: the real OP3's IMU reports no yaw (its OpenCR board estimates roll and pitch from the accelerometer only), so the only heading the robot itself
 knows is the integral of its rotation rate about the vertical. That drifts, but the task only ever uses the
 *change* over half a second (for the observation and the no-turning penalty), over which drift is negligible.
 

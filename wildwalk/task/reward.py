@@ -1,8 +1,10 @@
-"""The reward: pure functions of sensor-derived quantities (estimated velocity, gravity direction, heading change).
+"""The reward the agent is paid, whole: :class:`RewardFunction` turns what the task measures (estimated velocity,
+support height, gravity direction, heading change, the fall flag) into each step's reward; the env only measures.
 
     r = w_velocity · clip(mean_500ms(gate · v_forward), 0, v_max)    velocity: paid for forward motion only
       + w_upright  · clip((up_z − cos θ_max) / (1 − cos θ_max), 0, 1)   upright: 1 vertical, 0 at the threshold
       − w_turning  · (1 − cos Δψ_500ms)                               no turning: ≈ Δψ²/2, small turns ~free
+      − fall_penalty                                                  on the step that ends the episode by a fall
 
 Why the gate: the no-slip estimate measures how the legs move under the torso, which is the body's motion only
 while a foot stands on the ground below it. Two cheap ways to make it read "forward" were found by every DMPO run
@@ -19,7 +21,7 @@ the tilt is the orientation estimate's. Walking upright is paid in full; a sitti
 below its torso, and a dive is past 30° before it is fast. Both inputs are sensor-derived: the same code runs on
 the real OP3.
 
-The fall penalty (``TaskConfig.fall_penalty``, charged by the env on the step whose IMU tilt ends the episode) is
+The fall penalty (``TaskConfig.fall_penalty``, charged on the step whose IMU tilt ends the episode) is
 not one of the paper's three terms: termination alone costs only the reward the episode would still have earned.
 It is there for agents that learn to lunge — stumble forward fast for a second and fall, which pays more per step
 than standing while it lasts. It is as sensor-derived as the termination itself.
@@ -137,30 +139,64 @@ def turning_term(heading_change: float) -> float:
     return float(1.0 - math.cos(heading_change))
 
 
-def reward_terms(forward_velocity: float, up_z: float, heading_change: float, config: TaskConfig,
-                 support_height: float = math.inf) -> RewardTerms:
-    """The three terms. With ``config.stance_gates_upright`` the upright term is also scaled by :func:`stance`
-    (``support_height`` in m; the default, infinitely deep, means "on its feet")."""
-    upright = upright_term(up_z, config.max_inclination)
-    if config.stance_gates_upright:
-        upright *= stance(support_height, config)
-    return RewardTerms(
-        velocity=velocity_term(forward_velocity, config.max_reward_speed),
-        upright=upright,
-        turning=turning_term(heading_change),
-    )
+@dataclasses.dataclass(frozen=True)
+class PaidReward:
+    """One step's reward as the agent is paid it, with every part it is made of (for tests, logs and info).
+
+    ``gate``: the share of this step's velocity estimate that counts; ``window_speed``: the mean gated estimate
+    over the velocity window (m/s), before the clip; ``terms``: the three unweighted terms (``terms.velocity`` is
+    ``window_speed`` clipped); ``fall_penalty``: what was charged for a fall this step (0 on other steps)."""
+
+    reward: float
+    terms: RewardTerms
+    gate: float
+    window_speed: float
+    fall_penalty: float
 
 
-def combine(terms: RewardTerms, config: TaskConfig) -> float:
-    """The linear combination the agent is paid."""
-    return float(
-        config.w_velocity * terms.velocity + config.w_upright * terms.upright - config.w_turning * terms.turning
-    )
+class RewardFunction:
+    """The reward the env pays, computed from what the task measures, one control step at a time.
 
+    Its only state is the velocity window, so one instance serves one episode stream: :meth:`reset` at every
+    episode start, :meth:`step` after every control step. Everything the formula in the module docstring needs
+    goes in as a number, so the whole reward — gate, window, clip, upright, turning, fall penalty — is tested here
+    and the env only measures."""
 
-def reward(forward_velocity: float, up_z: float, heading_change: float, config: TaskConfig) -> float:
-    """Per-step reward from sensor-derived quantities (see the module docstring for the formula and weights)."""
-    return combine(reward_terms(forward_velocity, up_z, heading_change, config), config)
+    def __init__(self, config: TaskConfig, control_dt: float):
+        self.config = config
+        self.window_steps = max(1, int(round(config.velocity_window_s / control_dt)))
+        self._window = ForwardSpeedWindow(self.window_steps)
+
+    def reset(self) -> None:
+        self._window.reset()
+
+    def step(self, forward_velocity: float, support_height: float, up_z: float, heading_change: float,
+             terminated: bool, sensor_fault: bool = False) -> PaidReward:
+        """This step's reward.
+
+        ``forward_velocity``: the no-slip estimate's forward component (m/s, heading frame); ``support_height``:
+        the lowest sole point's depth below the torso (m); ``up_z``: cos(tilt) from the orientation estimate;
+        ``heading_change``: the gyro-integrated heading change over the heading window (rad); ``terminated``:
+        this step ended the episode in a fall (the fall penalty is charged); ``sensor_fault``: the frame cannot be
+        trusted, and nothing is paid (the episode is cut and never learned from)."""
+        config = self.config
+        tilt = math.acos(max(-1.0, min(1.0, up_z))) if math.isfinite(up_z) else math.inf
+        gate = velocity_gate(support_height, tilt, config)
+        window_speed = self._window.update(gate * float(forward_velocity))
+        upright = upright_term(up_z, config.max_inclination)
+        if config.stance_gates_upright:
+            upright *= stance(support_height, config)
+        terms = RewardTerms(
+            velocity=velocity_term(window_speed, config.max_reward_speed),
+            upright=upright,
+            turning=turning_term(heading_change),
+        )
+        if sensor_fault:
+            return PaidReward(0.0, terms, gate, window_speed, 0.0)
+        reward = (config.w_velocity * terms.velocity + config.w_upright * terms.upright
+                  - config.w_turning * terms.turning)
+        penalty = float(config.fall_penalty) if terminated else 0.0
+        return PaidReward(float(reward - penalty), terms, gate, window_speed, penalty)
 
 
 def as_dict(terms: RewardTerms) -> dict[str, float]:

@@ -26,14 +26,15 @@ from typing import Any
 
 import numpy as np
 
+from wildwalk.sim.locations import DEFAULT_CONTEXT, DEFAULT_LOCATION
 from wildwalk.task.config import TaskConfig
 
 
 def measure_standup_rate(
     falls: int = 200,
     seed: int = 0,
-    location: str = "lab",
-    context: str = "nominal",
+    location: str = DEFAULT_LOCATION,
+    context: str = DEFAULT_CONTEXT,
     config: TaskConfig | None = None,
     max_steps_without_fall: int = 400,
     progress: bool = False,
@@ -101,8 +102,8 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--falls", type=int, default=200)
     p.add_argument("--seed", type=int, default=0)
-    p.add_argument("--location", default="lab")
-    p.add_argument("--context", default="nominal")
+    p.add_argument("--location", default=DEFAULT_LOCATION)
+    p.add_argument("--context", default=DEFAULT_CONTEXT)
     p.add_argument("--court-size", type=float, default=None, help="square court side (m); small = falls at walls")
     p.add_argument("--start-margin", type=float, default=None, help="closest start to a wall (m)")
     p.add_argument("--json", action="store_true")

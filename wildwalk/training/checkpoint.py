@@ -13,11 +13,15 @@ import os
 import re
 import warnings
 from pathlib import Path
-from typing import Any
+from typing import TYPE_CHECKING, Any
 
 from flax import serialization
 
+from wildwalk.errors import WildwalkError
 from wildwalk.replay.durable import atomic_write
+
+if TYPE_CHECKING:
+    from wildwalk.config import RunConfig
 
 log = logging.getLogger(__name__)
 
@@ -28,6 +32,28 @@ class CorruptCheckpointWarning(UserWarning):
     """A checkpoint file could not be read; an older one is used (the message names it)."""
 
 
+# Settings a resumed run must keep: they fix the observation and action spaces or the networks' shapes, so the
+# episodes on disk and the checkpoint only fit them. Everything else (steps, ratio, intervals, rates) may change.
+RESUME_FIXED_FIELDS = (
+    "train.env", "train.agent", "task.history_length", "dmpo.num_atoms", "dmpo.policy_hidden",
+    "dmpo.critic_hidden", "dmpo.critic_layer_norm", "dmpo.encoder_channels", "dmpo.encoder_res_blocks",
+    "dmpo.encoder_embedding", "dmpo.encoder_stem", "dmpo.encoder_stem_factor",
+)
+
+
+class NoCheckpointWarning(UserWarning):
+    """A resumed run had no checkpoint: a fresh learner continues (the message says from which counts)."""
+
+
+def check_resume_config(saved: RunConfig, requested: RunConfig, path: Path) -> None:
+    """Raise a WildwalkError naming the first of :data:`RESUME_FIXED_FIELDS` that ``requested`` changes."""
+    old, new = saved.to_dict(), requested.to_dict()
+    for name in RESUME_FIXED_FIELDS:
+        section, field = name.split(".")
+        before, after = (old.get(section) or {}).get(field), (new.get(section) or {}).get(field)
+        if before != after:
+            raise WildwalkError(f"--resume: {name} is {before!r} in {path}, not {after!r}: a resumed run keeps it "
+                                "(its episodes and checkpoints fit only that); start a new --run-dir instead")
 
 
 class CheckpointDir:
@@ -55,6 +81,20 @@ class CheckpointDir:
                 if old != path:
                     old.unlink(missing_ok=True)
         return path
+
+    def load(self, name: str | os.PathLike) -> tuple[dict[str, Any], Path]:
+        """One checkpoint of this directory by file name (or path): to evaluate a run as it was at that point.
+        A missing or damaged file is a clear error naming it and the checkpoints there are."""
+        path = Path(name)
+        if not path.is_absolute() and path.parent == Path("."):
+            path = self.directory / path
+        if not path.exists():
+            have = ", ".join(p.name for p in self.paths()) or "none"
+            raise WildwalkError(f"checkpoint {path} does not exist (checkpoints in {self.directory}: {have})")
+        try:
+            return serialization.msgpack_restore(path.read_bytes()), path
+        except Exception as exc:  # noqa: BLE001 — any damage is this one file's
+            raise WildwalkError(f"checkpoint {path} is unreadable: {type(exc).__name__}: {exc}") from exc
 
     def load_latest(self) -> tuple[dict[str, Any], Path] | None:
         """The newest readable checkpoint and its path, or None if there is none."""

@@ -1,5 +1,6 @@
 """Evaluation episodes (the policy's mean action) and their summary — shared by the runner's periodic evaluation
-and ``wildwalk eval``, so both report the same numbers under the same names (design.md's eval JSON keys).
+and ``wildwalk eval``, so both report the same numbers under the same names (the eval JSON keys that
+``wildwalk eval --json`` promises).
 
 On the OP3 court the env reports PRIVILEGED true-state metrics per step in ``info["eval"]`` (true forward speed,
 a fall flag); the actor flattens them to ``eval.forward_speed`` / ``eval.fell``. They are used only here, for
@@ -46,7 +47,7 @@ def episode_row(episode: Episode) -> dict[str, Any]:
 
 
 def summarize(episodes: list[Episode]) -> dict[str, Any]:
-    """design.md's eval JSON: per-step reward and episode length/return statistics (mean and std over episodes), and for the OP3 court
+    """The eval JSON: per-step reward and episode length/return statistics (mean and std over episodes), and for the OP3 court
     ``forward_speed_mean`` (m/s, true pose, averaged over all steps) and ``falls`` (episodes that ended fallen)."""
     if not episodes:
         raise ValueError("no episodes to summarise")

@@ -27,8 +27,8 @@ from typing import Any
 import numpy as np
 
 from wildwalk.actor import Actor
-from wildwalk.config import RunConfig
-from wildwalk.envs import make_env
+from wildwalk.config import RunConfig, evaluation_config
+from wildwalk.builders import EVAL_ACTOR_INDEX, actor_seed, build_agent, build_env
 from wildwalk.errors import WildwalkError
 from wildwalk.replay import EpisodeStore, RateLimiter, ReplayBuffer
 from wildwalk.training.checkpoint import CheckpointDir
@@ -42,7 +42,8 @@ CHECKPOINT_FORMAT = 1
 
 @dataclasses.dataclass(frozen=True)
 class RunPaths:
-    """The run directory layout (design.md's contract)."""
+    """The run directory layout that users' scripts rely on (README: config.json, metrics.jsonl, checkpoints/,
+    episodes/)."""
 
     root: Path
 
@@ -63,43 +64,8 @@ class RunPaths:
         return self.root / "episodes"
 
 
-# SimConfig fields the env sets itself: location and context (from train.location / train.context, falling back to
-# the sim section's), and the camera (on exactly for the vision agent).
-_ENV_OWNED_SIM_FIELDS = ("location", "context", "camera")
-
-
 # A second stop signal this soon after the first is the same request delivered twice (see _defer_stop_signals).
 DUPLICATE_SIGNAL_S = 2.0
-
-# The periodic evaluation's robot is seeded seed·1000 + this; training actors use seed·1000 + 0, 1, 2, ...
-EVAL_ROBOT_SEED_OFFSET = 999
-
-
-def build_env(config: RunConfig, seed: int, context: str | None = None):
-    """The run's environment; on the OP3 court with the run's task and simulator settings."""
-    t = config.train
-    if t.env != "op3-court":
-        return make_env(t.env, seed=seed)
-    kwargs: dict[str, Any] = {"config": config.task}
-    location, context = t.location, context or t.context
-    if config.sim is not None:
-        sim = dataclasses.asdict(config.sim)
-        location = location or sim["location"]
-        context = context or sim["context"]
-        kwargs["sim_options"] = {k: v for k, v in sim.items() if k not in _ENV_OWNED_SIM_FIELDS}
-    return make_env(t.env, agent=t.agent, seed=seed, location=location, context=context, **kwargs)
-
-
-def build_agent(config: RunConfig, env):
-    from wildwalk.agents.dmpo.agent import DMPOAgent  # JAX: imported only when an agent is built
-
-    return DMPOAgent(config.dmpo, env.observation_space, env.action_space, seed=config.train.seed)
-
-
-def is_training_episode(episode: Episode) -> bool:
-    """Counted as collected experience (and so as env steps for the rate limiter)."""
-    return not episode.info.get("eval", False)
-
 
 def load_learner_state(learner, state: dict, path: Path) -> None:
     """Restore the learner from a checkpoint, or say clearly which file does not fit these networks."""
@@ -168,22 +134,37 @@ class InlineRunner:
 
     # ------------------------------------------------------------------ set-up
     def _prepare_run_dir(self) -> None:
+        """Check the run directory, then write config.json — only once every check passed, so that a refused
+        resume leaves the run as it was."""
+        from wildwalk.training.checkpoint import check_resume_config
+
         root = self.paths.root
-        if self.resume:
-            if not self.paths.config.exists():
-                raise WildwalkError(f"--resume: {self.paths.config} does not exist (no run to resume in {root})")
-        elif self.paths.episodes.exists() and any(self.paths.episodes.iterdir()):
-            raise WildwalkError(
-                f"{root} already holds a run ({self.paths.episodes} is not empty): pass --resume to continue it "
-                "or choose another --run-dir"
-            )
-        root.mkdir(parents=True, exist_ok=True)
-        self.config.save(self.paths.config)
+        try:
+            if self.resume:
+                if not self.paths.config.exists():
+                    raise WildwalkError(f"--resume: {self.paths.config} does not exist (no run to resume in {root})")
+                check_resume_config(RunConfig.load(self.paths.config), self.config, self.paths.config)
+            elif self.paths.episodes.exists() and any(self.paths.episodes.iterdir()):
+                raise WildwalkError(
+                    f"{root} already holds a run ({self.paths.episodes} is not empty): pass --resume to continue it "
+                    "or choose another --run-dir"
+                )
+            root.mkdir(parents=True, exist_ok=True)
+            self.config.save(self.paths.config)
+        except OSError as exc:  # read-only or unwritable run directory, a full disk
+            raise WildwalkError(f"run directory {root}: {exc.strerror or exc} ({exc.filename or root})") from exc
 
     def _restore(self) -> tuple[int, int, int, float, float]:
         """(env steps, sgd steps, episodes, elapsed seconds, experiment seconds) for a fresh or a resumed run."""
         if not self.resume:
             return 0, 0, 0, 0.0, 0.0
+        # Temp files of writes a crash interrupted hold nothing acknowledged (a write counts once renamed) and
+        # would otherwise stay, filling the disk a full disk may have been the reason for the crash.
+        from wildwalk.replay.durable import TMP_PREFIX
+
+        for directory in (self.paths.root, self.paths.episodes, self.paths.checkpoints):
+            for stale in directory.glob(f"{TMP_PREFIX}*"):
+                stale.unlink(missing_ok=True)
         # Count every training episode on disk; load into replay only the newest ones that fit in memory.
         env_steps = episodes = 0
         fits, full, to_load = 0, False, []
@@ -199,17 +180,55 @@ class InlineRunner:
                 continue
             fits += length + 1
             to_load.append(path)
+        import logging
+        import warnings
+
+        from wildwalk.distributed.validation import EpisodeRejected, EpisodeSpec
+        from wildwalk.replay import CorruptEpisodeWarning
+        from wildwalk.training.checkpoint import NoCheckpointWarning
+
+        log = logging.getLogger(__name__)
+        # What goes into replay is checked as if it came from outside: a file written by an older version or
+        # placed by hand must not put a wrong-shaped or non-finite step into a gradient.
+        spec = EpisodeSpec.for_run(self.config, self.agent.observation_space, self.agent.action_space)
+        refused: list[str] = []
         for path in reversed(to_load):
             episode = self.store.load(path)
-            if episode is not None:
-                self.replay.insert(episode)
+            if episode is None:
+                continue
+            try:
+                spec.check(episode)
+            except EpisodeRejected as exc:
+                refused.append(f"{path.name}: {exc}")
+                message = f"not replaying episode file {path}: {exc}"
+                log.warning(message)
+                warnings.warn(message, CorruptEpisodeWarning, stacklevel=2)
+                continue
+            self.replay.insert(episode)
+        if refused and len(refused) == len(to_load):
+            raise WildwalkError(f"--resume: none of the {len(to_load)} episode files loaded fits this run "
+                                f"(config.json or the code changed?); first: {refused[0]}")
         sgd_steps = 0
         found = self.checkpoints.load_latest()
+        if found is None and self.checkpoints.paths():
+            names = ", ".join(p.name for p in self.checkpoints.paths())
+            raise WildwalkError(f"--resume: every checkpoint in {self.paths.checkpoints} is unreadable ({names}); "
+                                "the learner's state is lost. Move them aside to resume with a fresh learner")
         if found is not None:
             state, path = found
             load_learner_state(self.agent.learner, state, path)
             sgd_steps = int(state["counters"]["sgd_steps"])
             self.replay.set_rng_state(json.loads(state["replay_rng"]))
+        elif env_steps:
+            # Stopped before its first checkpoint: the learner starts afresh. The SGD steps the lost learner was
+            # owed are not owed to the new one — taken at once, on a replay that does not change until they are,
+            # they would overfit it (actors wait meanwhile when replay.actors_wait is set).
+            r = self.config.replay
+            sgd_steps = RateLimiter(r.sgd_per_env_step, r.min_replay_steps, env_steps=env_steps).allowed_sgd_steps()
+            message = (f"--resume: no checkpoint in {self.paths.checkpoints}: a fresh learner continues on "
+                       f"{env_steps:,} env steps of replay, starting its SGD count at {sgd_steps:,}")
+            log.warning(message)
+            warnings.warn(message, NoCheckpointWarning, stacklevel=2)
         rows = read_metrics(self.paths.metrics)
         elapsed = max((row.get("time", 0.0) or 0.0 for row in rows), default=0.0)
         # Each process's envs start their experiment clock at 0: carry the earlier segments' experiment time on.
@@ -241,13 +260,22 @@ class InlineRunner:
         """An episode collected outside this process (gateway, Ray actor): on disk, then replay and counters.
 
         Raises :class:`RunnerClosed` — before anything is written — once :meth:`run` is finishing, so a caller
-        knows the episode was not taken (a robot keeps it and sends it to the resumed run)."""
+        knows the episode was not taken (a robot keeps it and sends it to the resumed run).
+        Raises :class:`~wildwalk.distributed.validation.EpisodeRejected` (nothing written) for an episode that
+        does not fit this run. Never an evaluation episode: only this host's own evaluator makes those, so a
+        sender's ``info.eval`` is ignored (and recorded as ``claimed_eval``)."""
+        from wildwalk.distributed.validation import EpisodeSpec
+
+        spec = EpisodeSpec.for_run(self.config, self.agent.observation_space, self.agent.action_space)
+        spec.check(episode)
+        if episode.info.pop("eval", False):
+            episode.info["claimed_eval"] = True
         with self._intake:
             if self._intake_closed:
                 raise RunnerClosed("the learner has stopped taking episodes (run finishing)")
             self._intake_busy += 1
         try:
-            self._collect(episode, evaluation=bool(episode.info.get("eval", False)))
+            self._collect(episode)
         finally:
             with self._intake:
                 self._intake_busy -= 1
@@ -264,12 +292,15 @@ class InlineRunner:
         self._stop_requested.set()
 
     def _collect(self, episode: Episode, evaluation: bool = False) -> None:
-        """An episode's way in: disk first (nothing lost), then replay and the counters, then the logs."""
+        """An episode's way in: disk first (nothing lost), then replay and the counters, then the logs.
+
+        Everything that reads the episode's content (its metrics row) happens before the write: a failure there
+        then leaves no file behind, and a sender's retry cannot store a copy per try."""
         episode.info["eval"] = evaluation
-        self.store.write(episode)
         row = {**episode_row(episode), "time": self.elapsed(), "eval": evaluation}
         if row.get("experiment_time") is not None:  # continued across resumes, like "time"
             row["experiment_time"] += self._experiment_offset
+        self.store.write(episode)
         if evaluation:
             row.update(env_steps=self.limiter.env_steps, sgd_steps=self.limiter.sgd_steps)
             self.metrics.write(row, tb_prefix="eval", tb_step=self.limiter.env_steps)
@@ -297,27 +328,12 @@ class InlineRunner:
 
     def _actor_loop(self, index: int) -> None:
         t = self.config.train
-        env = build_env(self.config, seed=t.seed * 1000 + index)
-        actor = Actor(env, self._make_policy(), self.weights, actor_id=index, seed=t.seed * 1000 + index,
+        env = build_env(self.config, seed=actor_seed(t.seed, index))
+        actor = Actor(env, self._make_policy(), self.weights, actor_id=index, seed=actor_seed(t.seed, index),
                       location=t.location or getattr(env.unwrapped, "location", None),
                       noise_exponent=self.config.dmpo.exploration_noise_exponent)
-        evaluator = None
         try:
             while not self._abort.is_set():
-                # Evaluation first: an evaluation that falls due with the last training episode still runs, so
-                # every run ends with the evaluation of the policy it trained up to then. It runs on a robot of its
-                # own (another seed: another sensor-bias draw, start and textures) that never trains: a policy
-                # that only works on the robots it trained on shows as such, and the training robots' reset-free
-                # episodes are not interrupted by evaluation get-ups.
-                if index == 0 and self._eval_due():
-                    if evaluator is None:
-                        seed = t.seed * 1000 + EVAL_ROBOT_SEED_OFFSET
-                        eval_env = build_env(self.config, seed=seed)
-                        evaluator = Actor(eval_env, self._make_policy(), self.weights, actor_id="eval", seed=seed,
-                                          location=t.location or getattr(eval_env.unwrapped, "location", None))
-                    for _ in range(t.eval_episodes):
-                        self._collect(evaluator.run_episode(deterministic=True, stop=self._abort), evaluation=True)
-                    continue
                 if self._collect_done.is_set():
                     break
                 if not self.limiter.wait_for_actor(timeout=0.5):
@@ -327,6 +343,37 @@ class InlineRunner:
             self._errors.append(exc)
         finally:
             env.close()
+
+    def _eval_loop(self, actors: list[threading.Thread]) -> None:
+        """The learner core's own evaluator, whoever collects the training episodes (actor threads here, Ray
+        actors, robots behind the gateway): every ``eval_every_steps`` env steps, ``eval_episodes`` episodes of
+        the policy's mean action on a simulated robot of its own (another seed: another sensor-bias draw, start
+        and textures) that never trains, from random starts (:func:`~wildwalk.config.evaluation_config`). A policy
+        that only works on the robots it trained on shows as such, and no training robot is interrupted.
+
+        It ends once collection has: an evaluation that falls due with the last training episode still runs, so
+        every run ends with the evaluation of the policy it trained up to then."""
+        t = self.config.train
+        evaluator = None
+        try:
+            while not self._abort.is_set():
+                if not self._eval_due():
+                    if self._collect_done.is_set() and not any(th.is_alive() for th in actors):
+                        if not self._eval_due():
+                            break
+                        continue
+                    self._abort.wait(0.2)
+                    continue
+                if evaluator is None:
+                    seed = actor_seed(t.seed, EVAL_ACTOR_INDEX)
+                    eval_env = build_env(evaluation_config(self.config), seed=seed)
+                    evaluator = Actor(eval_env, self._make_policy(), self.weights, actor_id="eval", seed=seed,
+                                      location=t.location or getattr(eval_env.unwrapped, "location", None))
+                for _ in range(t.eval_episodes):
+                    self._collect(evaluator.run_episode(deterministic=True, stop=self._abort), evaluation=True)
+        except BaseException as exc:  # noqa: BLE001 — reported by the learner thread, which stops the run
+            self._errors.append(exc)
+        finally:
             if evaluator is not None:
                 evaluator.env.close()
 
@@ -347,7 +394,7 @@ class InlineRunner:
             owed = self.limiter.allowed_sgd_steps() - self.limiter.sgd_steps
             if self.limiter.actors_wait and owed > 0:
                 # The ratio is over the whole run: raising it on resume makes the actors wait at once, and the
-                # learner then trains on a replay that does not change (it overfitted within minutes: tele-g,
+                # learner then trains on a replay that does not change (it overfits within minutes,
                 # docs/learning.md). Said here so that nobody mistakes the pause for a hang.
                 self.progress.log(f"the learner owes {owed:,} SGD steps ({float(self.limiter.ratio):g} per env step "
                                   f"x {self.limiter.env_steps:,} env steps, {self.limiter.sgd_steps:,} taken): the "
@@ -356,8 +403,12 @@ class InlineRunner:
             self._collect_done.set()
         threads = [threading.Thread(target=self._actor_loop, args=(i,), name=f"actor-{i}", daemon=True)
                    for i in range(self.local_actors)]
+        if t.eval_every_steps:
+            threads.append(threading.Thread(target=self._eval_loop, args=(list(threads),), name="evaluator",
+                                            daemon=True))
         for th in threads:
             th.start()
+        chunk = self.config.dmpo.steps_per_call
         last_ckpt = last_log = last_progress = time.monotonic()
         log_sgd, log_env, sums, count = self.limiter.sgd_steps, self.limiter.env_steps, {}, 0
         interrupted = False
@@ -372,13 +423,18 @@ class InlineRunner:
                 owed = self.limiter.sgd_steps < self.limiter.allowed_sgd_steps()
                 if done_collecting and (not owed or not self.replay.num_steps):
                     break
-                if self.replay.num_steps and self.limiter.acquire_sgd_step(timeout=0.1):
-                    batch = self.replay.sample(self.config.dmpo.batch_size)
-                    with self._learner_lock:
-                        learner_metrics = self.agent.learner.step(batch)
-                    for k, v in learner_metrics.items():
-                        sums[k] = sums.get(k, 0.0) + v
-                    count += 1
+                granted = self.replay.num_steps and self.limiter.acquire_sgd_steps(chunk, timeout=0.1)
+                if granted:
+                    # A full chunk runs as one jitted call; a remainder (the end of the run) step by step, so that
+                    # only two step functions are ever compiled.
+                    sizes = [chunk] if granted == chunk else [1] * granted
+                    for size in sizes:
+                        batches = [self.replay.sample(self.config.dmpo.batch_size) for _ in range(size)]
+                        with self._learner_lock:
+                            learner_metrics = self.agent.learner.step_many(batches)
+                        for k, v in learner_metrics.items():
+                            sums[k] = sums.get(k, 0.0) + v * size
+                        count += size
                 elif not self.replay.num_steps:
                     time.sleep(0.05)
                 now = time.monotonic()

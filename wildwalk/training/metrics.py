@@ -1,6 +1,6 @@
 """Where a run reports how it is going: ``RUN/metrics.jsonl`` (one JSON object per line) and TensorBoard.
 
-metrics.jsonl is the contract other tools read (design.md): training-episode rows carry ``env_steps``,
+metrics.jsonl is the contract other tools and users' scripts read: training-episode rows carry ``env_steps``,
 ``sgd_steps``, ``episode_return``, ``episode_length``, ``actor``, ``time``; evaluation rows ``eval: true``;
 learner rows ``learner: true`` with the loss diagnostics and throughput. Each line is flushed as it is written so
 a killed run keeps every row it logged. Non-finite numbers are written as ``null`` so the file stays valid JSON.

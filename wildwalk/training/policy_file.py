@@ -1,5 +1,6 @@
 """A trained policy on its own: what ``wildwalk export`` writes, what ships in ``wildwalk.pretrained``, and the one
-loader ``wildwalk eval`` / ``wildwalk video`` use for either a run's newest checkpoint or such a file.
+reader of a run's trained acting parameters — from its newest checkpoint or from such a file — that
+:func:`wildwalk.builders.load_policy` turns into a policy for ``wildwalk eval`` / ``video`` / ``show``.
 
 Why a separate file and not the checkpoint: a full learner checkpoint carries the critic, both target networks and
 three Adam states — ten times the acting parameters (4.7 MB against 0.4 MB for the 256-256 blind networks). Acting
@@ -16,6 +17,7 @@ Layout of a policy directory (a run directory that has no ``checkpoints/`` but t
 
 from __future__ import annotations
 
+import dataclasses
 import json
 import shutil
 from pathlib import Path
@@ -33,32 +35,74 @@ POLICY_FILE = "policy.msgpack"
 PROVENANCE_FILE = "provenance.json"
 
 
+@dataclasses.dataclass(frozen=True)
+class StoredPolicy:
+    """A run's acting parameters as read from disk, before they are checked against any networks."""
+
+    params: Any  # {"encoder", "policy"}: nested dicts of numpy arrays
+    counters: dict[str, int]  # {"env_steps", "sgd_steps", "episodes"} of the run when it was saved
+    path: Path  # the checkpoint or policy file it came from
+    version: int  # the policy version actors report: the learner's applied SGD steps
+
+
+def _checkpoint_policy(run_dir: Path, checkpoint: str | Path | None = None) -> StoredPolicy | None:
+    """The acting part of ``run_dir``'s newest readable checkpoint (or of the one named), or None without one."""
+    if not (run_dir / "checkpoints").is_dir():
+        if checkpoint is not None:
+            raise WildwalkError(f"{run_dir} has no checkpoints/ directory to take {checkpoint} from")
+        return None
+    checkpoints = CheckpointDir(run_dir / "checkpoints", keep=0)
+    found = checkpoints.load(checkpoint) if checkpoint is not None else checkpoints.load_latest()
+    if found is None:
+        return None
+    state, path = found
+    try:
+        learner = state["learner"]
+        params = {"encoder": learner["params"]["encoder"], "policy": learner["params"]["policy"]}
+        version = int(learner["sgd_steps"])
+    except (KeyError, TypeError) as exc:
+        raise WildwalkError(f"checkpoint {path} does not match this run's networks "
+                            f"(config.json or the code changed?): no {exc}") from exc
+    return StoredPolicy(params, {k: int(v) for k, v in state["counters"].items()}, path, version)
+
+
+def read_latest_policy(run_dir: Path, checkpoint: str | Path | None = None) -> StoredPolicy:
+    """A run's newest acting parameters: its newest readable checkpoint, else its exported ``policy.msgpack``;
+    or those of the checkpoint named (a file in ``checkpoints/``). A run with neither is a clear error naming both
+    places."""
+    run_dir = Path(run_dir)
+    found = _checkpoint_policy(run_dir, checkpoint)
+    if found is not None:
+        return found
+    path = run_dir / POLICY_FILE
+    if not path.exists():
+        raise WildwalkError(f"{run_dir} has no readable checkpoint in checkpoints/ and no {POLICY_FILE}")
+    data = _read_policy_file(path)
+    counters = {k: int(v) for k, v in data.get("counters", {}).items()}
+    return StoredPolicy(data["actor_params"], counters, path, counters.get("sgd_steps", 0))
+
+
 def export_policy(run_dir: Path, out_dir: Path, evaluation: dict[str, Any] | None = None) -> dict[str, Any]:
-    """Write the acting part of ``run_dir``'s newest checkpoint, and its config, to ``out_dir``."""
+    """Write the acting part of ``run_dir``'s newest checkpoint, and its config, to ``out_dir``.
+
+    The parameters are copied as the checkpoint holds them; whether they fit the networks of ``config.json`` is
+    checked where a policy is built from them (:func:`wildwalk.builders.load_policy`), so export needs neither
+    the simulator nor JAX's networks."""
     from wildwalk.config import RunConfig
-    from wildwalk.training.inline import build_agent, build_env, load_learner_state
 
     run_dir, out_dir = Path(run_dir), Path(out_dir)
     config_path = run_dir / "config.json"
     if not config_path.exists():
         raise WildwalkError(f"{config_path} does not exist (is {run_dir} a run directory?)")
-    found = CheckpointDir(run_dir / "checkpoints").load_latest()
+    found = _checkpoint_policy(run_dir)
     if found is None:
         raise WildwalkError(f"{run_dir / 'checkpoints'} holds no readable checkpoint to export")
-    state, ckpt = found
     config = RunConfig.load(config_path)
-    env = build_env(config, seed=0)
-    try:
-        agent = build_agent(config, env)
-        load_learner_state(agent.learner, state, ckpt)
-        _, params = agent.learner.get_weights()
-    finally:
-        env.close()
-    counters = {k: int(v) for k, v in state["counters"].items()}
-    source = {"run_dir": str(run_dir.resolve()), "checkpoint": ckpt.name}
+    counters = found.counters
+    source = {"run_dir": str(run_dir.resolve()), "checkpoint": found.path.name}
     out_dir.mkdir(parents=True, exist_ok=True)
     atomic_write(out_dir / POLICY_FILE, serialization.msgpack_serialize(
-        {"actor_params": jax.tree.map(np.asarray, params), "counters": counters, "source": source}))
+        {"actor_params": jax.tree.map(np.asarray, found.params), "counters": counters, "source": source}))
     if out_dir.resolve() != run_dir.resolve():
         shutil.copyfile(config_path, out_dir / "config.json")
     provenance = {"source": source, "counters": counters, "agent": config.train.agent, "env": config.train.env,
@@ -77,7 +121,9 @@ def _read_policy_file(path: Path) -> dict[str, Any]:
     return data
 
 
-def _check_same_shapes(reference: Any, loaded: Any, path: Path) -> Any:
+def restore_like(reference: Any, loaded: Any, path: Path) -> Any:
+    """``loaded`` (nested dicts from a file) in the structure of ``reference`` (arrays or shape structs), or a
+    clear error naming ``path`` when the tree or any shape differs — a file of other networks never acts."""
     try:
         restored = serialization.from_state_dict(reference, loaded)
     except (ValueError, KeyError, TypeError) as exc:
@@ -88,29 +134,3 @@ def _check_same_shapes(reference: Any, loaded: Any, path: Path) -> Any:
             raise WildwalkError(f"{path} does not match this run's networks: a parameter of shape "
                                 f"{np.shape(new)} where the networks have {np.shape(ref)}")
     return restored
-
-
-def load_latest_policy(run_dir: Path, config, env):
-    """The acting policy of a run: its newest readable checkpoint, else its exported ``policy.msgpack``.
-
-    Returns (policy, counters {"env_steps", "sgd_steps", ...}, the file it came from). A run with neither is a
-    clear error naming both places."""
-    from wildwalk.agents.dmpo.acting import DMPOPolicy
-    from wildwalk.training.inline import build_agent, load_learner_state
-
-    run_dir = Path(run_dir)
-    agent = build_agent(config, env)
-    found = CheckpointDir(run_dir / "checkpoints").load_latest() if (run_dir / "checkpoints").is_dir() else None
-    if found is not None:
-        state, path = found
-        load_learner_state(agent.learner, state, path)
-        return agent.make_policy(), {k: int(v) for k, v in state["counters"].items()}, path
-    path = run_dir / POLICY_FILE
-    if not path.exists():
-        raise WildwalkError(f"{run_dir} has no readable checkpoint in checkpoints/ and no {POLICY_FILE}")
-    data = _read_policy_file(path)
-    _, reference = agent.learner.get_weights()
-    params = _check_same_shapes(reference, data["actor_params"], path)
-    n = agent.networks
-    counters = {k: int(v) for k, v in data.get("counters", {}).items()}
-    return DMPOPolicy(n.spec, n.encoder, n.policy, counters.get("sgd_steps", 0), params), counters, path

@@ -12,7 +12,7 @@ from rich.progress import BarColumn, MofNCompleteColumn, Progress, TextColumn, T
 
 
 def _fmt_duration(seconds: float) -> str:
-    if not seconds or seconds != seconds or seconds == float("inf"):
+    if not seconds or seconds != seconds or seconds == float("inf") or seconds < 0:
         return "?"
     seconds = int(seconds)
     h, rem = divmod(seconds, 3600)
@@ -74,10 +74,15 @@ class TrainingProgress:
                                   ret=ret_text)
         elif now - self._last_log >= self.log_every_s:
             self._last_log = now
-            eta = (self.total - env_steps) / rate if rate > 0 else float("nan")
+            # Past the step target the actors have stopped and only the learner works off the steps it is owed:
+            # no env-step rate says how long that takes, so say what is happening instead of a negative time.
+            if env_steps >= self.total:
+                eta_text = "learner catching up"
+            else:
+                eta_text = _fmt_duration((self.total - env_steps) / rate if rate > 0 else float("nan"))
             self._console.print(
                 f"env steps {env_steps:,}/{self.total:,} | sgd steps {sgd_steps:,} | {rate:.0f} steps/s | "
-                f"recent return {ret_text} | ETA {_fmt_duration(eta)}",
+                f"recent return {ret_text} | ETA {eta_text}",
                 highlight=False,
                 soft_wrap=True,
             )

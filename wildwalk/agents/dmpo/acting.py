@@ -14,10 +14,15 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from wildwalk.agents.dmpo.networks import Encoder, GaussianPolicy, ObservationSpec
+from wildwalk.agents.dmpo.networks import DMPONetworks, Encoder, GaussianPolicy, ObservationSpec
 
 
 class DMPOPolicy:
+    @classmethod
+    def from_networks(cls, networks: DMPONetworks, version: int, params: Any) -> DMPOPolicy:
+        """The policy of ``networks`` (only its encoder and policy network are used) holding ``params``."""
+        return cls(networks.spec, networks.encoder, networks.policy, version, params)
+
     def __init__(self, spec: ObservationSpec, encoder: Encoder, policy: GaussianPolicy, version: int, params: Any):
         self._spec = spec
         self._action_dim = policy.action_dim

@@ -28,5 +28,4 @@ class DMPOAgent:
     def make_policy(self) -> DMPOPolicy:
         """A new actor-side policy holding the learner's current weights."""
         version, params = self.learner.get_weights()
-        n = self.networks
-        return DMPOPolicy(n.spec, n.encoder, n.policy, version, params)
+        return DMPOPolicy.from_networks(self.networks, version, params)

@@ -45,7 +45,7 @@ def random_batch(space: gymnasium.spaces.Dict, batch_size: int, rng: np.random.G
 
 def learner_sgd_per_s(kind: str, batch_size: int = 32, seconds: float = 10.0, config: DMPOConfig | None = None,
                       min_steps: int = 5) -> dict:
-    """Median SGD steps/s over 1-second windows after compilation (and 2 warm-up steps).
+    """Median SGD steps/s over 1-second windows after compilation (and 2 warm-up calls).
 
     Also reports the process CPU time per step and the load average: on a shared machine the wall-clock rate
     falls with the load, CPU ms per step much less so."""
@@ -53,18 +53,19 @@ def learner_sgd_per_s(kind: str, batch_size: int = 32, seconds: float = 10.0, co
     space = observation_space(kind)
     agent = DMPOAgent(config, space, ACTION_SPACE, seed=0)
     rng = np.random.default_rng(0)
-    batches = [random_batch(space, batch_size, rng) for _ in range(4)]
+    k = config.steps_per_call  # as the runners call it: chunks of this many steps per jitted call
+    chunks = [[random_batch(space, batch_size, rng) for _ in range(k)] for _ in range(2)]
     t0 = time.perf_counter()
-    agent.learner.step(batches[0])
+    agent.learner.step_many(chunks[0])
     compile_s = time.perf_counter() - t0
-    agent.learner.step(batches[1])
+    agent.learner.step_many(chunks[1])
     load_before = os.getloadavg()[0]
     rates, steps, start, cpu_start = [], 0, time.perf_counter(), time.process_time()
     window_start, window_steps = start, 0
     while time.perf_counter() - start < seconds or steps < min_steps:
-        agent.learner.step(batches[steps % len(batches)])
-        steps += 1
-        window_steps += 1
+        agent.learner.step_many(chunks[(steps // k) % len(chunks)])
+        steps += k
+        window_steps += k
         now = time.perf_counter()
         if now - window_start >= 1.0:
             rates.append(window_steps / (now - window_start))
@@ -100,7 +101,15 @@ def run_all(seconds: float = 10.0) -> dict:
     batch = DMPOConfig().batch_size
     latency = inference_latency_ms("vision")
     blind, vision = learner_sgd_per_s("blind", batch, seconds), learner_sgd_per_s("vision", batch, seconds)
+    # The reset-free blind preset's networks (experiments/blind_reset_free.json), one step per call (as before
+    # steps_per_call existed) and in its chunks: the gain measured in the same run.
+    preset = DMPOConfig(policy_hidden=(256, 256), critic_hidden=(256, 256), critic_layer_norm=True)
+    preset_one = learner_sgd_per_s("blind", batch, seconds, preset.replace(steps_per_call=1))
+    preset_chunked = learner_sgd_per_s("blind", batch, seconds, preset)
     return {
+        "learner_sgd_per_s_blind_preset_1_per_call": preset_one["sgd_per_s"],
+        "learner_sgd_per_s_blind_preset": preset_chunked["sgd_per_s"],
+        "learner_steps_per_call": preset.steps_per_call,
         "learner_sgd_per_s_blind": blind["sgd_per_s"],
         "learner_sgd_per_s_vision": vision["sgd_per_s"],
         "learner_cpu_ms_per_step_blind": blind["cpu_ms_per_step"],

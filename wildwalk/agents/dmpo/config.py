@@ -1,7 +1,7 @@
 """Every DMPO hyperparameter in one frozen dataclass.
 
 Defaults are the settings DeepMind used for DMPO on the OP3 (NeRF2Real Table VI, the same DMPO code as the paper
-this project implements; see ``shared/op3_facts.md``). Network sizes are not given there; ours follow Acme's
+this project implements: Bloesch et al., CoRL 2021). Network sizes are not given there; ours follow Acme's
 DMPO defaults for the MLPs and IMPALA's ResNet for the image encoder.
 """
 
@@ -40,6 +40,11 @@ class DMPOConfig:
     init_alpha_stddev: float = 1000.0
     min_dual_param: float = -18.0  # duals are softplus(x) + 1e-8 with x floored here: they never collapse to 0
 
+    # --- how the learner runs (not the algorithm: the same updates either way) ------------------------------------
+    # SGD steps per jit-compiled call (a lax.scan over pre-sampled batches): Python, dispatch and host-to-device
+    # overhead once per call instead of once per step. The rate limiter grants steps in these chunks.
+    steps_per_call: int = 8
+
     # --- distributional critic ------------------------------------------------------------------------------------
     num_atoms: int = 51
     v_min: float = -150.0
@@ -55,6 +60,7 @@ class DMPOConfig:
     encoder_stem_factor: int = 2
     policy_hidden: tuple[int, ...] = (256, 256, 256)
     critic_hidden: tuple[int, ...] = (512, 512, 256)
+    critic_layer_norm: bool = False  # LayerNorm in every critic layer (for update-to-data ratios well above 1)
     init_policy_std: float = 0.5  # the policy's standard deviation at initialisation (zero pre-activation)
     min_policy_std: float = 1e-6
     # Exploration noise of the acting policy, per episode: power spectrum ∝ 1/f^exponent. 0 is the paper's white
@@ -69,14 +75,15 @@ class DMPOConfig:
             "policy_learning_rate critic_learning_rate dual_learning_rate max_grad_norm batch_size "
             "target_policy_update_period target_critic_update_period n_step num_samples epsilon epsilon_mean "
             "epsilon_stddev epsilon_penalty init_temperature init_alpha_mean init_alpha_stddev encoder_res_blocks "
-            "encoder_embedding encoder_stem_factor init_policy_std min_policy_std"
+            "encoder_embedding encoder_stem_factor init_policy_std min_policy_std steps_per_call"
         ).split()
         for name in positive:
             value = getattr(self, name)
             if isinstance(value, bool) or not isinstance(value, (int, float)) or not math.isfinite(value) or value <= 0:
                 raise ConfigError(name, value, "a finite number > 0")
         for name in ("batch_size", "target_policy_update_period", "target_critic_update_period", "n_step",
-                     "num_samples", "encoder_res_blocks", "encoder_embedding", "encoder_stem_factor"):
+                     "num_samples", "encoder_res_blocks", "encoder_embedding", "encoder_stem_factor",
+                     "steps_per_call"):
             if not isinstance(getattr(self, name), int):
                 raise ConfigError(name, getattr(self, name), "a positive integer")
         e = self.exploration_noise_exponent
@@ -92,6 +99,8 @@ class DMPOConfig:
             value = getattr(self, name)
             if not value or not all(isinstance(v, int) and v > 0 for v in value):
                 raise ConfigError(name, value, "a non-empty tuple of positive integers")
+        if not isinstance(self.critic_layer_norm, bool):
+            raise ConfigError("critic_layer_norm", self.critic_layer_norm, "true | false")
         if self.encoder_stem not in ("space_to_depth", "avg_pool", "none"):
             raise ConfigError("encoder_stem", self.encoder_stem, "'space_to_depth', 'avg_pool' or 'none'")
 

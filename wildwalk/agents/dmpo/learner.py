@@ -203,6 +203,19 @@ def sgd_step(networks: DMPONetworks, config: DMPOConfig, state: TrainState, batc
     return new_state, metrics
 
 
+def sgd_steps(networks: DMPONetworks, config: DMPOConfig, state: TrainState, batches: Batch):
+    """``len(batches)`` learner steps in one call: ``sgd_step`` scanned over batches stacked on a leading axis.
+    Pure; returns (state, metrics averaged over the steps). The same updates as calling ``sgd_step`` in a loop."""
+    state, metrics = jax.lax.scan(functools.partial(sgd_step, networks, config), state, batches)
+    last = {"skipped_updates"}  # a counter: its last value, not its mean
+    return state, {k: (v[-1] if k in last else jnp.mean(v.astype(jnp.float32))) for k, v in metrics.items()}
+
+
+def stack_batches(batches: list[Batch]) -> Batch:
+    """Batches of the same shapes -> one Batch whose arrays have a leading axis of len(batches)."""
+    return jax.tree.map(lambda *xs: np.stack(xs), *batches)
+
+
 def _as_jax_batch(batch: Batch) -> Batch:
     """Host-side dtype normalisation so the jitted step compiles once: uint8 images stay uint8 (4x less to copy),
     everything else float32."""
@@ -221,6 +234,15 @@ def _as_jax_batch(batch: Batch) -> Batch:
 
 
 _JITTED_STEPS: dict = {}
+_JITTED_MULTI_STEPS: dict = {}
+
+
+def jitted_sgd_steps(networks: DMPONetworks, config: DMPOConfig):
+    """``jax.jit(sgd_steps)``, shared like :func:`jitted_sgd_step` (it compiles once per number of steps)."""
+    key = (config, networks.spec.key(), networks.action_dim)
+    if key not in _JITTED_MULTI_STEPS:
+        _JITTED_MULTI_STEPS[key] = jax.jit(functools.partial(sgd_steps, networks, config), donate_argnums=0)
+    return _JITTED_MULTI_STEPS[key]
 
 
 def jitted_sgd_step(networks: DMPONetworks, config: DMPOConfig):
@@ -240,6 +262,7 @@ class DMPOLearner:
         self.networks, self.config = networks, config
         self._state = init_state(networks, config, jax.random.PRNGKey(seed))
         self._step = jitted_sgd_step(networks, config)
+        self._steps = jitted_sgd_steps(networks, config)
         self._weights_cache: tuple[int, Any] | None = None
 
     @property
@@ -257,6 +280,13 @@ class DMPOLearner:
 
     def step(self, batch: Batch) -> dict[str, float]:
         self._state, metrics = self._step(self._state, _as_jax_batch(batch))
+        return {k: float(v) for k, v in jax.device_get(metrics).items()}
+
+    def step_many(self, batches: list[Batch]) -> dict[str, float]:
+        """``len(batches)`` steps in one jitted call (see :func:`sgd_steps`); metrics averaged over them."""
+        if len(batches) == 1:
+            return self.step(batches[0])
+        self._state, metrics = self._steps(self._state, _as_jax_batch(stack_batches(batches)))
         return {k: float(v) for k, v in jax.device_get(metrics).items()}
 
     def get_weights(self) -> tuple[int, Any]:

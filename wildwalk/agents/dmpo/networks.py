@@ -162,13 +162,17 @@ class LayerNormMLP(nn.Module):
     ``first`` lets a caller supply the first layer's pre-activation (see CategoricalCritic)."""
 
     hidden: Sequence[int]
+    # LayerNorm after every dense layer, not only the first: what keeps a critic trained many times per sample
+    # from over-estimating (high update-to-data ratios: DroQ, "A Walk in the Park", BRO).
+    norm_every_layer: bool = False
 
     @nn.compact
     def __call__(self, x=None, first=None):
         h = nn.Dense(self.hidden[0])(x) if first is None else first
         x = jnp.tanh(nn.LayerNorm()(h))
         for width in self.hidden[1:]:
-            x = nn.elu(nn.Dense(width)(x))
+            h = nn.Dense(width)(x)
+            x = nn.elu(nn.LayerNorm()(h) if self.norm_every_layer else h)
         return x
 
 
@@ -201,6 +205,7 @@ class CategoricalCritic(nn.Module):
 
     num_atoms: int
     hidden: Sequence[int]
+    norm_every_layer: bool = False
 
     @nn.compact
     def __call__(self, features, action):
@@ -211,7 +216,7 @@ class CategoricalCritic(nn.Module):
         action = jnp.clip(action, -1.0, 1.0)
         first = nn.Dense(self.hidden[0], name="first_features")(features) + nn.Dense(
             self.hidden[0], use_bias=False, name="first_action")(action)
-        x = LayerNormMLP(self.hidden)(first=first)
+        x = LayerNormMLP(self.hidden, self.norm_every_layer)(first=first)
         init = nn.initializers.variance_scaling(0.01, "fan_in", "truncated_normal")  # near-uniform at the start
         return nn.Dense(self.num_atoms, kernel_init=init)(x)
 
@@ -245,6 +250,6 @@ def make_networks(config: DMPOConfig, observation_space: gymnasium.spaces.Dict, 
         encoder=Encoder(spec, tuple(config.encoder_channels), config.encoder_res_blocks, config.encoder_embedding,
                         config.encoder_stem, config.encoder_stem_factor),
         policy=GaussianPolicy(action_dim, tuple(config.policy_hidden), config.init_policy_std, config.min_policy_std),
-        critic=CategoricalCritic(config.num_atoms, tuple(config.critic_hidden)),
+        critic=CategoricalCritic(config.num_atoms, tuple(config.critic_hidden), config.critic_layer_norm),
         support=np.linspace(config.v_min, config.v_max, config.num_atoms, dtype=np.float32),
     )

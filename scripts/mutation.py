@@ -1,0 +1,143 @@
+"""Mutation score of the modules where a silent bug costs robot-days: ``make mutation`` (not part of CI).
+
+Each module is mutated by mutmut (one small change at a time: an operator, a constant, a comparison, a sign) and
+that module's own fast tests are run against every mutant; a mutant the tests do not fail "survives". The score
+is killed / (killed + survived + timed out + suspicious). Mutants that survive are either killed by a new test or
+explained in docs/mutation.md ("Equivalent survivors") as changes no behaviour can tell apart.
+
+mutmut rewrites the files it mutates in place, so every module is measured in a throw-away copy of the repository
+(tracked files only), with this checkout's interpreter and that copy first on PYTHONPATH: the working tree is never
+touched. It is niced and runs one module at a time, because the machines it runs on are small and often busy.
+
+    python scripts/mutation.py                       # every module below, then rewrite docs/mutation.md's table
+    python scripts/mutation.py wildwalk/task/reward.py   # only these (the table keeps the other rows)
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import os
+import re
+import shutil
+import subprocess
+import sys
+import tempfile
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parent.parent
+DOC = ROOT / "docs" / "mutation.md"
+BEGIN, END = "<!-- mutation-scores: begin (written by scripts/mutation.py) -->", "<!-- mutation-scores: end -->"
+
+# module -> its fast tests (seconds per mutant, not minutes).
+MODULES: dict[str, list[str]] = {
+    "wildwalk/task/reward.py": ["tests/task/test_task_reward.py", "tests/task/test_task_paid_speed.py"],
+    "wildwalk/task/velocity.py": ["tests/task/test_task_velocity.py", "tests/task/test_task_velocity_gate.py"],
+    "wildwalk/task/termination.py": ["tests/task/test_task_termination.py"],
+    "wildwalk/task/actions.py": ["tests/task/test_task_actions.py"],
+    "wildwalk/robot/joint_limits.py": ["tests/robot/test_joint_limits.py", "tests/task/test_task_actions.py"],
+    "wildwalk/task/standup.py": ["tests/task/test_task_standup.py"],
+    "wildwalk/agents/dmpo/losses.py": ["tests/agents/test_dmpo_losses.py"],
+    "wildwalk/replay/buffer.py": ["tests/replay/test_replay_buffer.py"],
+    "wildwalk/replay/rate_limiter.py": ["tests/replay/test_rate_limiter.py"],
+    "wildwalk/distributed/validation.py": ["tests/distributed/test_attack_gateway.py"],
+    "wildwalk/robot/safety.py": ["tests/ros/test_safety_layer.py"],
+}
+
+STATUSES = ("killed", "survived", "timeout", "suspicious", "skipped")
+
+
+def copy_repo(dest: Path) -> None:
+    """The tracked and untracked-but-not-ignored files of this checkout (no .venv, runs, caches)."""
+    files = subprocess.run(["git", "ls-files", "-co", "--exclude-standard", "-z"], cwd=ROOT, check=True,
+                           capture_output=True).stdout.decode().split("\0")
+    for name in filter(None, files):
+        src = ROOT / name
+        if src.is_file():
+            (dest / name).parent.mkdir(parents=True, exist_ok=True)
+            shutil.copy2(src, dest / name)
+
+
+def measure(module: str, tests: list[str], nice: int) -> dict:
+    """Run mutmut on ``module`` in a fresh copy; return counts per status and the survivors' diffs."""
+    work = Path(tempfile.mkdtemp(prefix="wildwalk-mutation-"))
+    try:
+        copy_repo(work)
+        env = dict(os.environ, PYTHONPATH=str(work), PYTHONDONTWRITEBYTECODE="1")
+        # mutmut 2 counts only exit status 1 as a kill; a mutant that breaks the import (pytest's 2) is killed too.
+        pytest = f"{sys.executable} -m pytest -x -q -p no:cacheprovider -o addopts= " + " ".join(tests)
+        runner = f"sh -c '{pytest} || exit 1'"
+        mutmut = [sys.executable, "-m", "mutmut"]
+        subprocess.run(["nice", "-n", str(nice), *mutmut, "run", "--paths-to-mutate", module, "--runner", runner,
+                        "--tests-dir", "tests", "--no-progress", "--simple-output"], cwd=work, env=env,
+                       stdout=subprocess.DEVNULL, check=False)
+        counts, survivors = {}, []
+        for status in STATUSES:
+            out = subprocess.run([*mutmut, "result-ids", status], cwd=work, env=env, capture_output=True, text=True)
+            ids = [int(x) for x in re.findall(r"\d+", out.stdout)] if out.returncode == 0 else []
+            counts[status] = len(ids)
+            if status in ("survived", "timeout", "suspicious"):
+                for i in ids:
+                    diff = subprocess.run([*mutmut, "show", str(i)], cwd=work, env=env, capture_output=True,
+                                          text=True).stdout
+                    survivors.append((status, i, _short_diff(diff)))
+        return {"counts": counts, "survivors": survivors}
+    finally:
+        shutil.rmtree(work, ignore_errors=True)
+
+
+def _short_diff(diff: str) -> str:
+    lines = [ln for ln in diff.splitlines() if ln.startswith(("-", "+")) and not ln.startswith(("---", "+++"))]
+    return " / ".join(ln.strip() for ln in lines)
+
+
+def score(counts: dict) -> float | None:
+    total = sum(counts[s] for s in ("killed", "survived", "timeout", "suspicious"))
+    return None if total == 0 else counts["killed"] / total
+
+
+def write_doc(results: dict[str, dict]) -> None:
+    """Rewrite the generated section of docs/mutation.md; rows of modules not measured this time are kept."""
+    text = DOC.read_text() if DOC.exists() else f"# Mutation testing\n\n{BEGIN}\n{END}\n"
+    head, rest = text.split(BEGIN, 1)
+    old, tail = rest.split(END, 1)
+    rows = {m.group(1): m.group(0) for m in re.finditer(r"^\| `([^`]+)` \|.*$", old, re.M)}
+    old_survivors = dict(re.findall(r"^### `([^`]+)`\n((?:- .*\n)*)", old, re.M))
+    today = datetime.date.today().isoformat()
+    for module, r in results.items():
+        c = r["counts"]
+        s = score(c)
+        shown = "n/a" if s is None else f"{100 * s:.1f} %"
+        rows[module] = (f"| `{module}` | {shown} | {c['killed']} | {c['survived']} | {c['timeout']} | "
+                        f"{c['suspicious']} | {today} |")
+        old_survivors[module] = "".join(f"- {st} #{i}: `{d}`\n" for st, i, d in r["survivors"])
+    table = ["| module | score | killed | survived | timeout | suspicious | measured |",
+             "| --- | --- | --- | --- | --- | --- | --- |"]
+    table += [rows.get(m, f"| `{m}` | not measured | | | | | |") for m in MODULES]
+    surv = ["", "Survivors as mutmut shows them (removed line / added line):", ""]
+    for m in MODULES:
+        if old_survivors.get(m):
+            surv += [f"### `{m}`", old_survivors[m].rstrip("\n"), ""]
+    DOC.write_text(head + BEGIN + "\n" + "\n".join(table + surv) + "\n" + END + tail)
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    p.add_argument("modules", nargs="*", help="modules to measure (default: all)")
+    p.add_argument("--nice", type=int, default=15, help="niceness of the mutmut runs (default 15)")
+    args = p.parse_args(argv)
+    unknown = [m for m in args.modules if m not in MODULES]
+    if unknown:
+        p.error(f"not a measured module: {', '.join(unknown)} (known: {', '.join(MODULES)})")
+    results = {}
+    for module in args.modules or list(MODULES):
+        r = measure(module, MODULES[module], args.nice)
+        results[module] = r
+        s = score(r["counts"])
+        print(f"{module}: {'n/a' if s is None else f'{100 * s:.1f} %'} {r['counts']}", flush=True)
+        write_doc({module: r})  # after each module: an interrupted run keeps what it measured
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,78 @@
+"""A run's learning curves from its metrics.jsonl, as PNG files in ``RUN/plots/`` (what ``wildwalk plot`` draws),
+and the two pieces every figure of :mod:`wildwalk.eval.figures` shares: a headless pyplot and the trailing mean.
+
+Two figures, as the paper draws them: episode return against environment steps, and against experiment time
+(the env's ``experiment_time`` — which on the OP3 court includes stand-ups and pauses — or, for envs without an
+experiment clock, the run's training time). Training episodes are shown raw and smoothed; evaluation episodes
+(mean action) as markers.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+
+from wildwalk.errors import WildwalkError
+from wildwalk.training.metrics import read_metrics
+
+
+def pyplot():
+    """matplotlib's pyplot on the Agg backend: figures are files, and no display is needed (servers, CI)."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    return plt
+
+
+def smooth(y: np.ndarray, window: int) -> np.ndarray:
+    """Trailing mean of the last ``window`` episodes (fewer at the start, so the curve begins at the data)."""
+    c = np.concatenate([[0.0], np.cumsum(y, dtype=np.float64)])
+    i = np.arange(1, len(y) + 1)
+    lo = np.maximum(0, i - max(window, 1))
+    return (c[i] - c[lo]) / (i - lo)
+
+
+def _experiment_hours(rows: list[dict]) -> tuple[np.ndarray, str]:
+    if rows and all(r.get("experiment_time") is not None for r in rows):
+        return np.array([r["experiment_time"] for r in rows]) / 3600.0, "experiment time (h)"
+    return np.array([r.get("time", 0.0) for r in rows]) / 3600.0, "training time (h)"
+
+
+def plot_run(run_dir: Path, out: Path | None = None, window: int = 20) -> list[Path]:
+    """Write the run's two learning-curve figures to ``out`` (default ``RUN/plots``); returns their paths."""
+    plt = pyplot()
+    run_dir = Path(run_dir)
+    rows = read_metrics(run_dir / "metrics.jsonl")
+    train = [r for r in rows if r.get("eval") is False and r.get("episode_return") is not None]
+    evals = [r for r in rows if r.get("eval") is True and r.get("episode_return") is not None]
+    if not train:
+        raise WildwalkError(f"{run_dir / 'metrics.jsonl'} has no training episodes to plot yet")
+    out = out or run_dir / "plots"
+    out.mkdir(parents=True, exist_ok=True)
+    ret = np.array([r["episode_return"] for r in train])
+    written = []
+    for name, (x_train, x_eval, label) in {
+        "return_vs_env_steps": (np.array([r["env_steps"] for r in train]),
+                                np.array([r["env_steps"] for r in evals]), "environment steps"),
+        "return_vs_experiment_time": (*[_experiment_hours(group)[0] for group in (train, evals)],
+                                      _experiment_hours(train)[1]),
+    }.items():
+        fig, ax = plt.subplots(figsize=(7, 4))
+        ax.plot(x_train, ret, ".", alpha=0.25, color="C0", label="training episodes")
+        ax.plot(x_train, smooth(ret, window), color="C0", label=f"training (mean of {window})")
+        if evals:
+            ax.plot(x_eval, [r["episode_return"] for r in evals], "o", color="C1", label="evaluation (mean action)")
+        ax.set_xlabel(label)
+        ax.set_ylabel("episode return")
+        ax.set_title(run_dir.name)
+        ax.grid(alpha=0.3)
+        ax.legend(loc="best", fontsize=8)
+        fig.tight_layout()
+        path = out / f"{name}.png"
+        fig.savefig(path, dpi=100)
+        plt.close(fig)
+        written.append(path)
+    return written
