@@ -93,3 +93,34 @@ def test_estimate_while_turning_is_the_torso_velocity_in_the_new_heading_frame(m
         np.testing.assert_allclose(v, true, atol=1e-9)
         assert est.stance_foot == 0
     assert np.linalg.norm(v) == pytest.approx(speed * np.sinc(omega * dt / 2 / np.pi), abs=1e-9)  # chord / dt
+
+
+def test_sole_points_are_the_bottom_corners_of_the_foot_boxes_of_the_simulated_robot():
+    """Forward kinematics of the measured joints puts the sole corners where the simulator has the bottom corners
+    of the foot boxes: standing in walk-ready the lowest is at the floor (support height = torso height above the
+    floor), every corner lies in a box's bottom face. Kills: corners taken on the top face (+sz) or mirrored
+    through the box centre, and geoms other than the foot boxes counted (| for & in the geom filter)."""
+    import mujoco
+
+    from wildwalk.robot.sim_op3 import SimConfig, SimOP3
+    from wildwalk.task.velocity import FOOT_BODIES, LegKinematics
+
+    robot = SimOP3(SimConfig(camera=False, sensor_noise=False), seed=0)
+    try:
+        kin = LegKinematics()
+        m, d = robot.model, robot.data
+        feet = [mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_BODY, b) for b in FOOT_BODIES]
+        boxes = [g for g in range(m.ngeom) if m.geom_bodyid[g] in feet and m.geom_type[g] == mujoco.mjtGeom.mjGEOM_BOX]
+        assert len(kin.foot_of_point) == 4 * len(boxes)  # four bottom corners per foot box, nothing else
+        # PRIVILEGED ground truth: the lowest point of every foot box in the world, from the simulator's own state.
+        lowest = min(d.geom_xpos[g][2] - abs(d.geom_xmat[g].reshape(3, 3)[2]) @ m.geom_size[g] for g in boxes)
+        torso_z = robot.true_pose()[0][2]
+        pts = kin.points_in_torso(robot.observe().joint_pos)
+        _, quat = robot.true_pose()
+        from wildwalk.task.attitude import rotation_matrix
+
+        world_z = (pts @ rotation_matrix(quat).T)[:, 2]
+        assert abs((torso_z + world_z.min()) - lowest) < 0.004  # FK's lowest corner is the boxes' lowest point
+        assert abs(lowest) < 0.01  # and that is on the floor: the robot stands on it
+    finally:
+        robot.close()
