@@ -357,11 +357,12 @@ class InlineRunner:
         evaluator = None
         try:
             while not self._abort.is_set():
+                finished = self._collect_done.is_set() and not any(th.is_alive() for th in actors)
+                # _eval_due() advances the schedule when it answers yes: ask once per pass, and once more after the
+                # actors have finished (their last episode may have made an evaluation due).
                 if not self._eval_due():
-                    if self._collect_done.is_set() and not any(th.is_alive() for th in actors):
-                        if not self._eval_due():
-                            break
-                        continue
+                    if finished:
+                        break
                     self._abort.wait(0.2)
                     continue
                 if evaluator is None:
