@@ -2,7 +2,9 @@
 
 Each module is mutated by mutmut (one small change at a time: an operator, a constant, a comparison, a sign) and
 that module's own fast tests are run against every mutant; a mutant the tests do not fail "survives". The score
-is killed / (killed + survived + timed out + suspicious). Mutants that survive are either killed by a new test or
+is detected / all, where detected counts mutmut's "killed", its "suspicious" (the tests failed, but slowly: on a
+busy machine that says nothing about the mutant) and its "timeout" (the mutant made the tests hang, which CI's
+time limit reports as surely as a failure); the counts of each are kept in the table. Mutants that survive are either killed by a new test or
 explained in docs/mutation.md ("Equivalent survivors") as changes no behaviour can tell apart.
 
 mutmut rewrites the files it mutates in place, so every module is measured in a throw-away copy of the repository
@@ -32,13 +34,14 @@ BEGIN, END = "<!-- mutation-scores: begin (written by scripts/mutation.py) -->",
 # module -> its fast tests (seconds per mutant, not minutes).
 MODULES: dict[str, list[str]] = {
     "wildwalk/task/reward.py": ["tests/task/test_task_reward.py", "tests/task/test_task_paid_speed.py"],
-    "wildwalk/task/velocity.py": ["tests/task/test_task_velocity.py", "tests/task/test_task_velocity_gate.py"],
+    "wildwalk/task/velocity.py": ["tests/task/test_task_velocity.py", "tests/task/test_task_velocity_gate.py",
+                                  "tests/task/test_task_velocity_guards.py"],
     "wildwalk/task/termination.py": ["tests/task/test_task_termination.py"],
     "wildwalk/task/actions.py": ["tests/task/test_task_actions.py"],
     "wildwalk/robot/joint_limits.py": ["tests/robot/test_joint_limits.py", "tests/task/test_task_actions.py"],
     "wildwalk/task/standup.py": ["tests/task/test_task_standup.py"],
     "wildwalk/agents/dmpo/losses.py": ["tests/agents/test_dmpo_losses.py"],
-    "wildwalk/replay/buffer.py": ["tests/replay/test_replay_buffer.py"],
+    "wildwalk/replay/buffer.py": ["tests/replay/test_replay_buffer.py", "tests/replay/test_replay_buffer_capacity.py"],
     "wildwalk/replay/rate_limiter.py": ["tests/replay/test_rate_limiter.py"],
     "wildwalk/distributed/validation.py": ["tests/distributed/test_attack_gateway.py"],
     "wildwalk/robot/safety.py": ["tests/ros/test_safety_layer.py"],
@@ -93,7 +96,24 @@ def _short_diff(diff: str) -> str:
 
 def score(counts: dict) -> float | None:
     total = sum(counts[s] for s in ("killed", "survived", "timeout", "suspicious"))
-    return None if total == 0 else counts["killed"] / total
+    return None if total == 0 else (counts["killed"] + counts["suspicious"] + counts["timeout"]) / total
+
+
+def rescore_doc() -> None:
+    """Recompute every row's score from the counts it records (after a change to :func:`score`)."""
+    text = DOC.read_text()
+    head, rest = text.split(BEGIN, 1)
+    old, tail = rest.split(END, 1)
+
+    def row(m: re.Match) -> str:
+        module, killed, survived, timeout, suspicious, date = m.groups()
+        c = {"killed": int(killed), "survived": int(survived), "timeout": int(timeout), "suspicious": int(suspicious)}
+        s = score(c)
+        shown = "n/a" if s is None else f"{100 * s:.1f} %"
+        return f"| `{module}` | {shown} | {killed} | {survived} | {timeout} | {suspicious} | {date} |"
+
+    new = re.sub(r"^\| `([^`]+)` \| [^|]+ \| (\d+) \| (\d+) \| (\d+) \| (\d+) \| ([^|]+) \|$", row, old, flags=re.M)
+    DOC.write_text(head + BEGIN + new + END + tail)
 
 
 def write_doc(results: dict[str, dict]) -> None:
@@ -125,7 +145,11 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("modules", nargs="*", help="modules to measure (default: all)")
     p.add_argument("--nice", type=int, default=15, help="niceness of the mutmut runs (default 15)")
+    p.add_argument("--rescore", action="store_true", help="only recompute the table's scores from its counts")
     args = p.parse_args(argv)
+    if args.rescore:
+        rescore_doc()
+        return 0
     unknown = [m for m in args.modules if m not in MODULES]
     if unknown:
         p.error(f"not a measured module: {', '.join(unknown)} (known: {', '.join(MODULES)})")

@@ -24,7 +24,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
-from wildwalk.types import Episode
+from wildwalk.types import STEP_ARRAYS, Episode
 
 
 class WeightsSource(Protocol):
@@ -122,6 +122,7 @@ class Actor:
         reset_info = _scalars(info)  # e.g. the stand-up report of a reset-free env
         observations = [_copy(obs)]
         actions, rewards, discounts = [], [], []
+        step_arrays: dict[str, list[np.ndarray]] = {}  # what the env reports for the file (e.g. reward inputs)
         sums: dict[str, float] = {}
         counts: dict[str, int] = {}
         last_info: dict = dict(info)
@@ -140,6 +141,8 @@ class Actor:
             rewards.append(float(reward))
             discounts.append(0.0 if terminated else 1.0)
             observations.append(_copy(obs))
+            for key, value in (info.get(STEP_ARRAYS) or {}).items():
+                step_arrays.setdefault(key, []).append(np.array(value))
             last_info = info
             for key, v in _scalars(info).items():
                 sums[key] = sums.get(key, 0.0) + v
@@ -177,6 +180,8 @@ class Actor:
             rewards=np.asarray(rewards, np.float32),
             discounts=np.asarray(discounts, np.float32),
             info=episode_info,
+            # kept only when the env reported them on every step (an array with gaps would misalign with the steps)
+            extras={k: np.stack(v) for k, v in step_arrays.items() if len(v) == len(actions)},
         )
 
     def _action_dim(self) -> int:

@@ -24,6 +24,8 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "op3-check": ("wildwalk.commands.op3_check", "drive a real or emulated OP3 in real time; print loop timing"),
     "serve": ("wildwalk.commands.serve", "learner, replay and the robot gateway on one host (robots connect with actor)"),
     "actor": ("wildwalk.commands.actor", "one robot (sim or ROS OP3) feeding a `wildwalk serve` learner over TLS"),
+    "health": ("wildwalk.commands.health", "per robot and joint: servo tracking, delay, dead band; flags worn joints"),
+    "calibrate": ("wildwalk.commands.calibrate", "fit the simulator to one robot from its episodes (mujoco.sysid)"),
     "bench": ("wildwalk.commands.bench", "performance figures: simulation, rendering, learner, inference, replay, gateway"),
 }
 

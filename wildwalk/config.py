@@ -52,13 +52,29 @@ class ReplayConfig:
     # never wait (a robot standing still mid-run is worse than a slightly stale policy).
     actors_wait: bool = True
     compress_episodes: bool = True  # zlib the episode files (images compress well; costs CPU on write)
+    # Episodes of earlier runs (run or episodes directories, any robot), loaded read-only into a second replay that
+    # every batch mixes in, rewards recomputed for this run's task (RLPD-style; wildwalk.training.prior_data).
+    prior_episodes: tuple[str, ...] = dataclasses.field(  # earlier runs' RUN or episodes/ dirs; repeat the flag
+        default=(), metadata={"repeatable": True})
+    prior_fraction: float = 0.5  # share of every batch drawn from the prior episodes (RLPD: half)
+    prior_capacity_steps: int = 200_000  # prior steps kept in memory: each source's newest episodes first
+    prior_include_eval: bool = False  # also use the prior runs' evaluation episodes (mean action, teleport starts)
 
     def __post_init__(self) -> None:
         _int_at_least(self, "capacity_steps", 2)
         _int_at_least(self, "min_replay_steps", 1)
+        _int_at_least(self, "prior_capacity_steps", 2)
         v = self.sgd_per_env_step
         if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v) or v <= 0:
             raise ConfigError("sgd_per_env_step", v, "a finite number > 0 (gradient steps per environment step)")
+        paths = self.prior_episodes
+        if not isinstance(paths, tuple) or not all(isinstance(x, str) and x.strip() for x in paths):
+            raise ConfigError("prior_episodes", paths, "run or episode directories (non-empty paths; none: '')")
+        v = self.prior_fraction
+        if isinstance(v, bool) or not isinstance(v, (int, float)) or not 0 < v < 1:
+            raise ConfigError("prior_fraction", v, "a number in (0, 1): the share of each batch from prior episodes")
+        if not isinstance(self.prior_include_eval, bool):
+            raise ConfigError("prior_include_eval", self.prior_include_eval, "true | false")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -77,6 +93,7 @@ class TrainConfig:
     eval_every_steps: int = 20_000  # evaluation episodes (mean action) every this many env steps; 0: never
     eval_episodes: int = 1  # episodes per periodic evaluation
     log_every_s: float = 10.0  # learner diagnostics and throughput rows in metrics.jsonl / TensorBoard
+    init_from: str | None = None  # RUN or checkpoint file: start the networks from it (fine-tuning; not --resume)
 
     def __post_init__(self) -> None:
         from wildwalk.envs import validate_env_name
@@ -95,6 +112,8 @@ class TrainConfig:
             v = getattr(self, name)
             if isinstance(v, bool) or not isinstance(v, (int, float)) or not (v > 0 and math.isfinite(v)):
                 raise ConfigError(name, v, "a finite number of seconds > 0")
+        if self.init_from is not None and not (isinstance(self.init_from, str) and self.init_from.strip()):
+            raise ConfigError("init_from", self.init_from, "a run directory or checkpoint file, or none")
 
 
 def _int_at_least(obj: Any, name: str, low: int) -> None:
@@ -209,6 +228,8 @@ def coerce(section: str, name: str, hint: Any, value: Any) -> Any:
                 pass
         raise ConfigError(label, value, " or ".join(getattr(a, "__name__", str(a)) for a in args))
     if origin is tuple:
+        if isinstance(value, str) and not value.strip():
+            return ()  # an empty flag value: the empty list (e.g. --prior-episodes '' drops the prior data)
         items = value.split(",") if isinstance(value, str) else value
         if not isinstance(items, (list, tuple)):
             raise ConfigError(label, value, "a list (on the command line: comma-separated, e.g. 256,256)")
@@ -312,6 +333,7 @@ def add_config_arguments(parser: argparse.ArgumentParser) -> None:
                 flag,
                 dest=f"cfg__{section}__{f.name}",
                 default=argparse.SUPPRESS,
+                action="append" if f.metadata.get("repeatable") else "store",  # joined by overrides_from_args
                 metavar=f.name.upper(),
                 help=(comments.get(f.name, "") + f" (default: {getattr(defaults, f.name)!r})").strip().replace("%", "%%"),
             )
@@ -322,7 +344,8 @@ def overrides_from_args(args: argparse.Namespace) -> dict[str, dict[str, str]]:
     for key, value in vars(args).items():
         if key.startswith("cfg__"):
             _, section, name = key.split("__", 2)
-            out.setdefault(section, {})[name] = value
+            # a repeatable flag's values, as one comma-separated list (the form a list field's coercion reads)
+            out.setdefault(section, {})[name] = ",".join(value) if isinstance(value, list) else value
     return out
 
 

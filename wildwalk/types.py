@@ -12,6 +12,11 @@ from typing import Any, NamedTuple
 import numpy as np
 
 
+# The step ``info`` key under which an env reports per-step arrays for the episode file ({name: 1-D array}): the actor
+# stacks each into ``Episode.extras[name]``.
+STEP_ARRAYS = "step_arrays"
+
+
 @dataclasses.dataclass
 class Episode:
     """One whole episode, the unit the actor hands to replay at its end (the paper's protocol).
@@ -23,6 +28,9 @@ class Episode:
       discounts:       (T,) float32 — 0 where the step ended the episode by termination (a fall),
                         1 otherwise (including truncation at the step limit: bootstrap through it)
       info:            JSON-serialisable metadata: episode_id, actor, location, agent, policy_version, …
+      extras[k]:       (T, ...) — per-step numbers kept with the episode but never observed by the agent, e.g.
+                        ``reward_inputs`` (what the reward was computed from, :mod:`wildwalk.task.relabel`); an
+                        env reports them in ``info[STEP_ARRAYS]``. Files written before extras existed have none.
     """
 
     observations: dict[str, np.ndarray]
@@ -30,6 +38,7 @@ class Episode:
     rewards: np.ndarray
     discounts: np.ndarray
     info: dict[str, Any] = dataclasses.field(default_factory=dict)
+    extras: dict[str, np.ndarray] = dataclasses.field(default_factory=dict)
 
     def __len__(self) -> int:
         return int(self.actions.shape[0])

@@ -86,18 +86,19 @@ def test_fifo_eviction_by_whole_episodes_and_ring_wraparound():
     assert buf.num_steps == 15 and buf.total_steps_inserted == 50
 
 
-def test_sampling_throughput_thousands_per_second():
-    import time
-
+def test_sampling_is_uniform_over_transitions_not_episodes():
+    """Episodes of different lengths: each is drawn in proportion to its steps (sampling speed: `wildwalk bench`)."""
     rng = np.random.default_rng(0)
     buf = ReplayBuffer(capacity_steps=50_000, n_step=5, discount=0.99, seed=0)
-    for i in range(100):
-        buf.insert(make_episode(rng, 200, i % 3 == 0, i))
-    start = time.perf_counter()
-    for _ in range(100):
-        buf.sample(32)
-    rate = 100 * 32 / (time.perf_counter() - start)
-    assert rate > 5_000, f"only {rate:.0f} samples/s"
+    lengths = [20 if i % 2 else 380 for i in range(100)]
+    for i, length in enumerate(lengths):
+        buf.insert(make_episode(rng, length, i % 3 == 0, i))
+    episode = buf.sample(40_000).observation["proprio"][:, 0].astype(int)
+    share = np.bincount(episode, minlength=100) / episode.size
+    expected = np.array(lengths) / sum(lengths)
+    # binomial standard error of a share p from 40k draws is sqrt(p(1-p)/40k) <= 0.0010 here: 5 of them
+    np.testing.assert_allclose(share, expected, atol=0.005)
+    assert share[1::2].sum() == pytest.approx(0.05, abs=0.01)  # uniform over episodes would give 0.5
 
 
 def test_empty_buffer_refuses_to_sample():

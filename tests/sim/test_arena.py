@@ -29,7 +29,7 @@ def _textures(world):
 
 def test_every_location_and_context_builds(worlds):
     assert len(LOCATIONS) >= 4 and {"lab", "home"} <= set(LOCATIONS)
-    assert set(CONTEXTS) == {"nominal", "extra-wall", "black-floor", "robot3"}
+    assert set(CONTEXTS) == {"nominal", "extra-wall", "black-floor", "robot3", "loose-knee"}
     for (loc, ctx), world in worlds.items():
         assert world.model.nu == 20
         sx, sy = LOCATIONS[loc].court_size

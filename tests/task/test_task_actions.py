@@ -5,6 +5,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
+from wildwalk.robot.base import JOINT_NAMES
 from wildwalk.robot.joint_limits import JOINT_LOWER, JOINT_UPPER, WALK_READY
 from wildwalk.task.actions import ActionScaler, ExponentialFilter, SafeActionPipeline
 from wildwalk.task.config import TaskConfig
@@ -85,3 +86,39 @@ def test_filter_follows_its_equation_and_its_coefficient_range():
     for alpha in (1.0, 1.5, -0.1):
         with pytest.raises(ValueError, match=r"filter coefficient must be in \[0, 1\)"):
             ExponentialFilter(alpha, 2)
+
+
+def test_a_narrowed_reach_maps_the_action_ends_to_at_most_that_far_from_walk_ready():
+    """Mutation it catches: the offset applied on one side only, or the clip after the filter narrowed too."""
+    pipe = SafeActionPipeline(JOINT_LOWER, JOINT_UPPER, WALK_READY, 0.0, max_offset=0.5)
+    pipe.reset(WALK_READY)
+    up, down = pipe(np.ones(20)), pipe(-np.ones(20))
+    np.testing.assert_allclose(up, np.minimum(JOINT_UPPER, WALK_READY + 0.5))
+    np.testing.assert_allclose(down, np.maximum(JOINT_LOWER, WALK_READY - 0.5))
+    # the hip pitch (±1.01 rad of range) is narrowed, the hip yaw (±0.3) keeps its whole range
+    names = list(JOINT_NAMES)
+    assert up[names.index("l_hip_pitch")] == pytest.approx(WALK_READY[names.index("l_hip_pitch")] + 0.5)
+    assert up[names.index("l_hip_yaw")] == pytest.approx(JOINT_UPPER[names.index("l_hip_yaw")])
+    np.testing.assert_allclose(pipe(np.zeros(20)), WALK_READY)
+
+    # After a get-up the joints are outside the band: the command moves into it at the filter's pace, no jump.
+    filtered = SafeActionPipeline(JOINT_LOWER, JOINT_UPPER, WALK_READY, 0.64, max_offset=0.5)
+    start = np.clip(WALK_READY + 0.9, JOINT_LOWER, JOINT_UPPER)
+    filtered.reset(start)
+    first = filtered(np.ones(20))
+    np.testing.assert_allclose(first, 0.64 * start + 0.36 * np.minimum(JOINT_UPPER, WALK_READY + 0.5))
+    for _ in range(60):
+        last = filtered(np.ones(20))
+    np.testing.assert_allclose(last, np.minimum(JOINT_UPPER, WALK_READY + 0.5), atol=1e-6)
+
+
+def test_the_default_reach_is_the_whole_safe_range_and_a_bad_reach_is_refused():
+    pipe = SafeActionPipeline(JOINT_LOWER, JOINT_UPPER, WALK_READY, 0.0, max_offset=TaskConfig().action_max_offset)
+    pipe.reset(WALK_READY)
+    np.testing.assert_allclose(pipe(np.ones(20)), JOINT_UPPER)
+    np.testing.assert_allclose(pipe(-np.ones(20)), JOINT_LOWER)
+    with pytest.raises(ValueError, match="max_offset"):
+        SafeActionPipeline(JOINT_LOWER, JOINT_UPPER, WALK_READY, 0.0, max_offset=0.0)
+    from wildwalk.errors import ConfigError
+    with pytest.raises(ConfigError, match="action_max_offset"):
+        TaskConfig(action_max_offset=-0.1)

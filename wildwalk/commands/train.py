@@ -18,6 +18,7 @@ from wildwalk.errors import WildwalkError
 def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.usage = ("wildwalk train [--agent vision|pose|blind] [--env op3-court|gym:ENV_ID] [--steps N] "
                     "[--actors N] [--run-dir DIR] [--resume] [--seed S] [--location NAME] [--sgd-per-env-step R] "
+                    "[--prior-episodes RUN_OR_DIR ...] [--prior-fraction F] [--init-from RUN] "
                     "[--quiet] [--config FILE] [--SETTING VALUE ...]")
     parser.add_argument("--run-dir", type=Path, default=None,
                         help="run directory (default: runs/<env>-<agent>-<date>-<time>)")
@@ -66,7 +67,9 @@ def resolve_config(args: argparse.Namespace) -> RunConfig:
         config = RunConfig.load(args.config)
     else:
         config = RunConfig()
-    return apply_overrides(config, overrides_from_args(args))
+    from wildwalk.training.prior_data import absolute_paths  # config.json names prior data wherever it is read
+
+    return absolute_paths(apply_overrides(config, overrides_from_args(args)))
 
 
 def _terminate_as_interrupt(signum, frame):  # SIGTERM stops a run like Ctrl-C: checkpoint, then exit

@@ -75,6 +75,9 @@ def build_report(run_dir: Path, out: Path | None = None, episodes: int = 2, seed
 
     shown = html.escape(json.dumps(config, indent=2, sort_keys=True))
     sections = [f'<h2>Configuration</h2><pre id="config">{shown}</pre>']
+    from wildwalk.eval.prior_section import prior_html  # "" for a run that started from nothing
+
+    sections.append(prior_html(run_dir))
     curves = plot_run(run_dir)
     curves.append(distributed_rewards(run_dir, fig_dir / "fig5_rewards_per_robot.png"))
     curves.append(uptime_rewards(run_dir, fig_dir / "fig5_reward_vs_uptime.png"))
@@ -85,6 +88,9 @@ def build_report(run_dir: Path, out: Path | None = None, episodes: int = 2, seed
     sections.append("<h2>Evaluation (Table 2)</h2><p>Mean action; mean ± std over episodes; speed, distance, falls "
                     "and wall contacts from the simulator's true state (privileged, for evaluation only). JSON: "
                     f"<code>{html.escape(str(table_json.relative_to(run_dir)))}</code>.</p>" + _table_html(table))
+    from wildwalk.eval.health_section import health_html  # "" for a run without joint signals
+
+    sections.append(health_html(run_dir, fig_dir, _figure))
     trajectories = court_figures(run_dir, fig_dir)
     sections.append("<h2>Trajectories (Figures 3 and 6)</h2>"
                     + "".join(_figure(p, run_dir, "Top-down true trajectories.") for p in trajectories))

@@ -6,7 +6,9 @@ so a reader sees either the whole episode or nothing, and the two fsyncs make bo
 survive a power cut, not just a process kill.
 
 File format: an uncompressed or zlib-compressed ``.npz`` (numpy's zip of ``.npy`` arrays — readable without
-wildwalk) with members ``obs.<key>``, ``actions``, ``rewards``, ``discounts`` and ``info`` (UTF-8 JSON as bytes).
+wildwalk) with members ``obs.<key>``, ``actions``, ``rewards``, ``discounts``, ``info`` (UTF-8 JSON as bytes) and
+``extra.<key>`` (per-step arrays not observed, e.g. the reward's inputs; absent in files written before them, which
+read as an episode with no extras).
 Names are ``ep-<sequence>-<random>.npz``: the zero-padded sequence number keeps the collection order when sorted,
 the random suffix keeps two writers that picked the same number (another process) from overwriting each other.
 """
@@ -54,6 +56,7 @@ def encode_episode(episode: Episode, compress: bool = True) -> bytes:
     rewards and discounts to float32 without judging them — :meth:`EpisodeStore.write` validates first, so that no
     cast can hide what was wrong (``"nan"`` → NaN, ``1+1j`` → 1)."""
     arrays = {f"obs.{k}": np.asarray(v) for k, v in episode.observations.items()}
+    arrays.update({f"extra.{k}": np.asarray(v) for k, v in episode.extras.items()})
     arrays["actions"] = np.asarray(episode.actions, np.float32)
     arrays["rewards"] = np.asarray(episode.rewards, np.float32)
     arrays["discounts"] = np.asarray(episode.discounts, np.float32)
@@ -73,12 +76,14 @@ def decode_episode(data: bytes | Path | str) -> Episode:
         if missing:
             raise ValueError(f"missing members {sorted(missing)}")
         obs = {n[len("obs."):]: z[n] for n in sorted(names) if n.startswith("obs.")}
+        extras = {n[len("extra."):]: z[n] for n in sorted(names) if n.startswith("extra.")}
         episode = Episode(
             observations=obs,
             actions=z["actions"],
             rewards=z["rewards"],
             discounts=z["discounts"],
             info=json.loads(z["info"].tobytes().decode()),
+            extras=extras,
         )
     validate_episode(episode)
     return episode
@@ -95,8 +100,11 @@ def validate_episode(episode: Episode) -> None:
     hold real numbers that survive being stored (actions, rewards and discounts as float32)."""
     if not isinstance(episode.info, dict):
         raise ValueError(f"info must be a dict, got {type(episode.info).__name__}")
+    if not isinstance(episode.extras, dict):
+        raise ValueError(f"extras must be a dict, got {type(episode.extras).__name__}")
     arrays = {"actions": episode.actions, "rewards": episode.rewards, "discounts": episode.discounts,
-              **{f"observation {k!r}": v for k, v in episode.observations.items()}}
+              **{f"observation {k!r}": v for k, v in episode.observations.items()},
+              **{f"extra {k!r}": v for k, v in episode.extras.items()}}
     for name, value in arrays.items():
         if not isinstance(value, np.ndarray):
             raise ValueError(f"{name} must be a NumPy array, got {type(value).__name__}")
@@ -114,6 +122,9 @@ def validate_episode(episode: Episode) -> None:
     for key, value in episode.observations.items():
         if value.shape[:1] != (t + 1,):
             raise ValueError(f"observation {key!r} has {value.shape[:1]} entries, expected T+1={t + 1}")
+    for key, value in episode.extras.items():
+        if value.shape[:1] != (t,):
+            raise ValueError(f"extra {key!r} has {value.shape[:1]} entries, expected one per step, T={t}")
     for name in ("actions", "rewards", "discounts"):  # stored as float32: a bigger value would become inf
         value = arrays[name]
         if value.dtype.kind == "f" and value.dtype.itemsize > 4 \
@@ -131,6 +142,23 @@ def check_finite(episode: Episode) -> None:
         if value.dtype.kind == "f" and not np.all(np.isfinite(value)):
             raise ValueError(f"{name} holds non-finite values (NaN or inf); an episode ended by a sensor fault "
                              "must carry info.invalid=true")
+
+
+def episode_files(directory: str | os.PathLike) -> list[Path]:
+    """The episode files of a directory in collection order, without creating or writing anything (to read another
+    run's episodes)."""
+    found = [(int(m.group(1)), path) for path in Path(directory).iterdir() if (m := _NAME.match(path.name))]
+    return [path for _, path in sorted(found)]
+
+
+def read_header(path: Path) -> tuple[int, dict]:
+    """(number of steps, info) of one episode file, reading only its small members; raises on any damage."""
+    with np.load(path, allow_pickle=False) as z:
+        length = int(z["rewards"].shape[0])
+        info = json.loads(z["info"].tobytes().decode())
+    if not isinstance(info, dict):
+        raise ValueError(f"info is a JSON {type(info).__name__}, not an object")
+    return length, info
 
 
 class EpisodeStore:
@@ -154,7 +182,7 @@ class EpisodeStore:
 
     def paths(self) -> list[Path]:
         """Episode files in collection order (temp files of interrupted writes are not episodes)."""
-        return [p for _, p in self._indexed()]
+        return episode_files(self.directory)
 
     def __len__(self) -> int:
         return len(self._indexed())
@@ -183,11 +211,7 @@ class EpisodeStore:
         members of each file — so a resumed run can count a long history without loading its images."""
         for path in self.paths():
             try:
-                with np.load(path, allow_pickle=False) as z:
-                    length = int(z["rewards"].shape[0])
-                    info = json.loads(z["info"].tobytes().decode())
-                if not isinstance(info, dict):
-                    raise ValueError(f"info is a JSON {type(info).__name__}, not an object")
+                length, info = read_header(path)
             except Exception as exc:  # noqa: BLE001
                 self._warn(path, exc)
                 continue

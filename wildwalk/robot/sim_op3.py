@@ -66,6 +66,15 @@ class SimConfig:
     # Evaluation only (wildwalk.eval.contexts, paper Fig. 6): a fixed start (x, y, heading) for every teleport reset
     # instead of a random one; None: random starts.
     start_pose: tuple[float, float, float] | None = None
+    # This robot's calibration (``wildwalk calibrate`` writes them), on top of the context's RobotVariant: scales of
+    # the model's servo gain kp, joint damping, friction loss and armature and of the feet's sliding friction, and
+    # encoder zero offsets (20 values, rad) added to the context's.
+    kp_scale: float = 1.0
+    damping_scale: float = 1.0
+    frictionloss_scale: float = 1.0
+    armature_scale: float = 1.0
+    foot_friction_scale: float = 1.0
+    joint_offsets: tuple[float, ...] | None = None
 
     def __post_init__(self) -> None:
         if self.location not in LOCATIONS:
@@ -92,9 +101,26 @@ class SimConfig:
                                             or not all(math.isfinite(float(v)) for v in self.start_pose)):
             raise ConfigError("start_pose", self.start_pose, "None or (x, y, heading) in metres and radians")
 
+        for name in ("kp_scale", "damping_scale", "frictionloss_scale", "armature_scale", "foot_friction_scale"):
+            if not (isinstance(getattr(self, name), int | float) and 0.1 <= getattr(self, name) <= 10):
+                raise ConfigError(name, getattr(self, name), "a scale in [0.1, 10]")
+        if self.joint_offsets is not None and (len(self.joint_offsets) != NUM_JOINTS
+                                               or not all(abs(float(v)) <= 0.2 for v in self.joint_offsets)):
+            raise ConfigError("joint_offsets", self.joint_offsets, f"None or {NUM_JOINTS} offsets in [-0.2, 0.2] rad")
+
     @property
     def substeps(self) -> int:
         return round(CONTROL_DT / self.timestep)
+
+
+def apply_calibration(model: mujoco.MjModel, foot_geoms: np.ndarray, config: SimConfig) -> None:
+    """Scale a compiled court model's servos, joints and feet by ``config``'s calibration (in place)."""
+    model.actuator_gainprm[:, 0] *= config.kp_scale
+    model.actuator_biasprm[:, 1] *= config.kp_scale
+    model.dof_damping[6:] *= config.damping_scale
+    model.dof_frictionloss[6:] *= config.frictionloss_scale
+    model.dof_armature[6:] *= config.armature_scale
+    model.geom_friction[foot_geoms, 0] *= config.foot_friction_scale
 
 
 def _quat_mul(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -115,10 +141,15 @@ class SimOP3:
         self.world: World = build_world(get_location(config.location), get_context(config.context),
                                         config.court_size, config.timestep)
         self.model: mujoco.MjModel = self.world.model
+        apply_calibration(self.model, self.world.foot_geoms, config)
         self.data: mujoco.MjData = mujoco.MjData(self.model)
         self._renderer: Renderer | None = Renderer(self.model) if config.camera else None
         self._filter = MahonyFilter()
-        self._offsets = self.world.joint_offsets
+        self._offsets = self.world.joint_offsets + np.asarray(config.joint_offsets or np.zeros(NUM_JOINTS))
+        # Loose joints (the context's RobotVariant.backlash): their servo sees a dead band in its position error.
+        self._loose = np.flatnonzero(self.world.backlash > 0)
+        self._loose_qadr = self.model.jnt_qposadr[self.model.actuator_trnid[self._loose, 0]]
+        self._loose_gap = self.world.backlash[self._loose]
         noise = config.sensor_noise
         self._gyro_bias = self._rng.normal(0, config.gyro_bias_std, 3) if noise else np.zeros(3)
         self._latency_steps = round(config.latency_s / config.timestep)
@@ -170,6 +201,7 @@ class SimOP3:
             gyro, accel = np.zeros(3), np.zeros(3)
             for _ in range(n):
                 self.data.ctrl[:] = player(t) - self._offsets
+                self._apply_backlash()
                 mujoco.mj_step(self.model, self.data)
                 gyro += self.data.sensordata[self._gyro_adr : self._gyro_adr + 3]
                 accel += self.data.sensordata[self._accel_adr : self._accel_adr + 3]
@@ -260,13 +292,28 @@ class SimOP3:
     def _step(self, n: int, target: np.ndarray, sums=None) -> tuple[np.ndarray, np.ndarray]:
         """n physics steps holding ``target``; returns the sums of gyro and accelerometer readings (plus ``sums``)."""
         gyro, accel = (np.zeros(3), np.zeros(3)) if sums is None else sums
-        self.data.ctrl[:] = target - self._offsets
+        goal = target - self._offsets
+        self.data.ctrl[:] = goal
         g, a = self._gyro_adr, self._accel_adr
+        loose = self._loose.size > 0
         for _ in range(n):
+            if loose:
+                self.data.ctrl[self._loose] = goal[self._loose]
+                self._apply_backlash()
             mujoco.mj_step(self.model, self.data)
             gyro += self.data.sensordata[g : g + 3]
             accel += self.data.sensordata[a : a + 3]
         return gyro, accel
+
+    def _apply_backlash(self) -> None:
+        """Rewrite the loose joints' controls (set to their goals) so that each servo pushes only on the part of
+        its position error beyond the gap: ctrl = q + deadzone(goal - q). The position actuator's force
+        kp (ctrl - q) is then kp · deadzone(goal - q), zero within ±gap. Called before every physics step."""
+        if self._loose.size == 0:
+            return
+        q = self.data.qpos[self._loose_qadr]
+        error = self.data.ctrl[self._loose] - q
+        self.data.ctrl[self._loose] = q + np.sign(error) * np.maximum(np.abs(error) - self._loose_gap, 0.0)
 
     def _read_imu(self) -> tuple[np.ndarray, np.ndarray]:
         g, a = self._gyro_adr, self._accel_adr

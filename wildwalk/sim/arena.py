@@ -70,6 +70,7 @@ class World:
     foot_geoms: np.ndarray
     torso_body: int
     joint_offsets: np.ndarray  # (20,) encoder zero offsets of this robot (context's RobotVariant)
+    backlash: np.ndarray = dataclasses.field(default_factory=lambda: np.zeros(20))  # (20,) dead-band half-widths
 
 
 def _look_at_quat(eye: np.ndarray, target: np.ndarray) -> np.ndarray:
@@ -212,6 +213,10 @@ def build_world(
         offsets = np.clip(rng.normal(0, variant.joint_offset_std, model.nu), -2 * variant.joint_offset_std,
                           2 * variant.joint_offset_std)
 
+    backlash = np.zeros(model.nu)
+    for joint, half_width in variant.backlash:
+        backlash[model.actuator(f"{joint}_act").id] = float(half_width)
+
     geom_names = [model.geom(i).name for i in range(model.ngeom)]
     robot_geoms = np.flatnonzero(model.geom_bodyid > 0)
     foot_geoms = robot_geoms[model.geom_contype[robot_geoms] == FOOT_BIT]
@@ -233,6 +238,7 @@ def build_world(
         foot_geoms=foot_geoms,
         torso_body=model.body(TORSO).id,
         joint_offsets=offsets,
+        backlash=backlash,
     )
 
 

@@ -15,6 +15,7 @@ from __future__ import annotations
 import dataclasses
 
 from wildwalk.errors import ConfigError
+from wildwalk.robot.base import JOINT_NAMES
 
 # Where and under which conditions a robot runs when nothing says otherwise: the training court, as trained.
 DEFAULT_LOCATION = "lab"
@@ -97,6 +98,11 @@ class RobotVariant:
     Bounds are what a used Dynamixel-driven robot plausibly shows: servo friction up to ~2x as gears wear, a bit
     more damping, 10 % weaker position gain (battery sag), encoder zero offsets of a couple of degrees after
     re-assembly, and soles worn smoother.
+
+    ``backlash``: loose joints, as (joint name, half-width in rad) pairs. A loose joint's servo pushes only once the
+    joint is more than the half-width away from its target (a dead band in the position error, what worn gears
+    or a loose horn screw give): inside the gap the joint is held by nothing but its friction and damping, so it
+    sags under load by up to the half-width and rattles when the load reverses.
     """
 
     frictionloss_scale: float = 1.0
@@ -105,6 +111,12 @@ class RobotVariant:
     joint_offset_std: float = 0.0  # rad; offsets drawn once per variant from offset_seed, clipped at 2 std
     foot_friction_scale: float = 1.0
     offset_seed: int = 0
+    backlash: tuple[tuple[str, float], ...] = ()
+
+    def __post_init__(self) -> None:
+        for item in self.backlash:
+            if len(item) != 2 or item[0] not in JOINT_NAMES or not 0 <= float(item[1]) <= 0.3:
+                raise ConfigError("backlash", self.backlash, "(joint name, half-width in rad in [0, 0.3]) pairs")
 
 
 @dataclasses.dataclass(frozen=True)
@@ -125,6 +137,9 @@ CONTEXTS: dict[str, Context] = {
         Context("black-floor", black_floor=True),
         Context("robot3", robot=RobotVariant(frictionloss_scale=1.8, damping_scale=1.15, kp_scale=0.9,
                                              joint_offset_std=0.025, foot_friction_scale=0.85, offset_seed=3)),
+        # A robot whose left knee has worked loose: 0.05 rad (about 3 degrees) of free play either side of the
+        # servo's target, everything else nominal (wildwalk health must find that knee, and only it).
+        Context("loose-knee", robot=RobotVariant(backlash=(("l_knee", 0.05),))),
     )
 }  # fmt: skip
 

@@ -12,6 +12,14 @@ of τ = −Δt / ln α = 0.025 / 0.223 = 112 ms. The same smoothing at our 20 Hz
 ``TaskConfig.action_filter``): equal bandwidth in seconds, so the servos see the same smoothness, while a policy
 can still move a joint most of the way (87%) to a new target in 0.25 s — fast enough for a 2-3 Hz step cycle.
 
+The reach about walk-ready can be narrowed (``TaskConfig.action_max_offset``, radians): ±1 then commands at most
+that far from walk-ready on each joint (never past the joint's safe range). Sample-efficient locomotion work
+restricts the action space about a nominal pose this way (Smith et al. 2022, "A Walk in the Park"; APRL, 2023):
+early exploration then cannot fling the arms or fold a leg far enough to throw the robot over, and a learned gait
+cannot rely on the extreme, saturated targets that walk fast but fall. The clip after the filter still uses the
+whole safe ranges, because the filter starts from measured joint positions, which after a get-up may lie outside
+the narrowed band: the command then moves into the band at the filter's pace instead of jumping.
+
 Clipping after filtering is a safety net: a convex combination of in-range targets is in range, but the filter's
 state is initialised from measured joint positions, which (after a fall or a get-up) may lie outside the safe
 ranges.
@@ -65,11 +73,22 @@ class ExponentialFilter:
         return self.state.copy()
 
 
+def reach(lower: np.ndarray, upper: np.ndarray, center: np.ndarray, max_offset: float) -> tuple[np.ndarray, np.ndarray]:
+    """The targets reachable within ``max_offset`` radians of ``center``, inside [lower, upper]."""
+    if not (isinstance(max_offset, int | float) and max_offset > 0):
+        raise ValueError(f"max_offset must be a number > 0 (radians), got {max_offset!r}")
+    center = np.asarray(center, dtype=np.float64)
+    return np.maximum(lower, center - max_offset), np.minimum(upper, center + max_offset)
+
+
 class SafeActionPipeline:
     """scale → filter → clip: the only path by which the policy's actions reach the robot."""
 
-    def __init__(self, lower: np.ndarray, upper: np.ndarray, center: np.ndarray, alpha: float):
-        self.scaler = ActionScaler(lower, upper, center)
+    def __init__(self, lower: np.ndarray, upper: np.ndarray, center: np.ndarray, alpha: float,
+                 max_offset: float = np.pi):
+        self.lower = np.asarray(lower, dtype=np.float64)
+        self.upper = np.asarray(upper, dtype=np.float64)
+        self.scaler = ActionScaler(*reach(self.lower, self.upper, center, max_offset), center)
         self.filter = ExponentialFilter(alpha, self.scaler.lower.shape[0])
 
     def reset(self, measured_joint_pos: np.ndarray) -> None:
@@ -81,6 +100,6 @@ class SafeActionPipeline:
         if not np.all(np.isfinite(a)):
             raise ValueError("action contains NaN or inf")
         filtered = self.filter(self.scaler(a))
-        command = np.clip(filtered, self.scaler.lower, self.scaler.upper)
+        command = np.clip(filtered, self.lower, self.upper)
         self.filter.state = command.copy()  # the filter continues from what was actually sent
         return command

@@ -46,7 +46,13 @@ def tilt_matrix(q: np.ndarray) -> np.ndarray:
     It maps body vectors into the *heading frame*: z vertical, x the torso's forward direction projected on the
     ground. Built from the gravity direction alone (the third row of R), hence independent of the yaw.
     """
-    gx, gy, gz = -gravity_in_body(q)  # third row of R: (−sin θ, sin φ cos θ, cos φ cos θ)
+    return tilt_matrix_of_gravity(gravity_in_body(q))
+
+
+def tilt_matrix_of_gravity(gravity: np.ndarray) -> np.ndarray:
+    """:func:`tilt_matrix` from the body-frame gravity direction itself (what the proprio observation stores), so
+    that a stored episode's measurements can be recomputed from it (:mod:`wildwalk.task.relabel`)."""
+    gx, gy, gz = -np.asarray(gravity, dtype=np.float64)  # third row of R: (−sin θ, sin φ cos θ, cos φ cos θ)
     roll = math.atan2(gy, gz)
     pitch = math.atan2(-gx, math.hypot(gy, gz))
     cr, sr, cp, sp = math.cos(roll), math.sin(roll), math.cos(pitch), math.sin(pitch)

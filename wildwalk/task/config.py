@@ -56,6 +56,9 @@ class TaskConfig:
 
     # --- actions ---
     action_filter: float = 0.64  # u_t = α u_{t−1} + (1 − α) a_t at 20 Hz: the 112 ms time constant of 0.8@40 Hz
+    # The farthest a policy's target may be from walk-ready on any joint (radians; π: each joint's whole safe
+    # range, the paper's setting). A narrower reach is safer and learns faster (wildwalk.task.actions).
+    action_max_offset: float = math.pi
 
     # --- resets ---
     reset_mode: str = "standup"  # "standup": reset-free, get up where it fell; "teleport": simulator reset
@@ -103,7 +106,7 @@ class TaskConfig:
         for name in ("heading_window_s", "max_reward_speed", "velocity_window_s", "stance_full_height",
                      "stance_zero_height", "gate_full_tilt", "gate_zero_tilt", "standup_settle_s",
                      "standup_settle_gyro", "standup_check_s", "battery_change_every_s", "turn_max_deg",
-                     "turn_abort_inclination"):
+                     "turn_abort_inclination", "action_max_offset"):
             positive(name)
         for name in ("w_velocity", "w_upright", "w_turning", "fall_penalty", "inter_episode_pause_s",
                      "battery_change_s"):

@@ -35,11 +35,12 @@ controller and the next episode starts wherever the robot then is; ``"teleport"`
 new random standing pose instead. ``reset(seed=s)`` always starts a fresh experiment: robot re-seeded and placed
 anew, experiment clock at zero — so seeded resets are reproducible.
 
-``info`` keys: ``reward_terms`` (velocity, upright, turning), ``velocity_estimate`` (3,), ``heading_change``,
-``inclination``, ``experiment_time``, ``sensor_fault`` (None or a reason: NaN / frozen / clock stalled — the
-episode is truncated and must not be learned from), after reset ``standup`` (the stand-up report or None), and
-on a simulator ``eval`` = {forward_speed (true, m/s along the true heading), position (3,), yaw (true heading),
-fell, wall_contact, experiment_time} (PRIVILEGED).
+``info`` keys: ``reward_terms`` (velocity, upright, turning), ``step_arrays`` = {``reward_inputs``: the float64
+numbers the reward was computed from, which the actor stores so that the reward can be recomputed later},
+``velocity_estimate`` (3,), ``heading_change``, ``inclination``, ``experiment_time``, ``sensor_fault`` (None or a
+reason: NaN / frozen / clock stalled — the episode is truncated and must not be learned from), after reset
+``standup`` (the stand-up report or None), and on a simulator ``eval`` = {forward_speed (true, m/s along the true
+heading), position (3,), yaw (true heading), fell, wall_contact, experiment_time} (PRIVILEGED).
 """
 
 from __future__ import annotations
@@ -64,9 +65,11 @@ from wildwalk.task.clock import ExperimentClock
 from wildwalk.task.config import AGENTS, TaskConfig
 from wildwalk.task.heading import HeadingEstimator, heading_change_features
 from wildwalk.task.history import ProprioHistory, proprio_size
+from wildwalk.task.relabel import EXTRA_KEY as REWARD_INPUTS_KEY, reward_inputs
 from wildwalk.task.standup import StandUpController, StandUpReport
 from wildwalk.task.turn import TurnController, TurnReport
 from wildwalk.task.velocity import VelocityEstimator
+from wildwalk.types import STEP_ARRAYS
 
 IMAGE_SHAPE = (64, 64, 3)
 NUM_FRAMES = 2  # the two most recent camera frames
@@ -135,7 +138,8 @@ class OP3CourtEnv(gymnasium.Env):
 
         dt = robot.control_dt
         self._window_steps = max(1, int(round(config.heading_window_s / dt)))
-        self._actions = SafeActionPipeline(JOINT_LOWER, JOINT_UPPER, WALK_READY, config.action_filter)
+        self._actions = SafeActionPipeline(JOINT_LOWER, JOINT_UPPER, WALK_READY, config.action_filter,
+                                           config.action_max_offset)
         self._heading = HeadingEstimator(self._window_steps, dt)
         self._velocity = VelocityEstimator(dt)
         self._reward = reward_fns.RewardFunction(config, dt)
@@ -217,12 +221,16 @@ class OP3CourtEnv(gymnasium.Env):
         uz = up_z(clean.orientation)
         terminated = fault is None and termination.terminated(uz, self.config)
         # The env only measures; gate, window, clip, terms and fall penalty are all wildwalk.task.reward's.
-        paid = self._reward.step(float(velocity[0]), self._velocity.support_height, uz, delta, terminated,
-                                 sensor_fault=fault is not None)
+        # One row of the reward's inputs, paid from and stored as it is: relabelling replays exactly these numbers.
+        inputs = reward_inputs(float(velocity[0]), self._velocity.support_height, uz, delta, terminated,
+                               sensor_fault=fault is not None)
+        paid = self._reward.step(*(float(x) for x in inputs[:4]), terminated, sensor_fault=fault is not None)
         reward, terms = paid.reward, paid.terms
         truncated = fault is not None or termination.truncated(self._steps, self.config)
         self._last_terminated = terminated
         info = self._info(clean, velocity, terms, sensor_fault=fault)
+        # kept in the episode file, so that the reward can be recomputed exactly later (wildwalk.task.relabel)
+        info[STEP_ARRAYS] = {REWARD_INPUTS_KEY: inputs}
         return self._observation(clean), float(reward), bool(terminated), bool(truncated), info
 
     def render(self):

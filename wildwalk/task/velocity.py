@@ -39,13 +39,8 @@ FOOT_BODIES = ("l_ank_roll_link", "r_ank_roll_link")
 TORSO_BODY = "body_link"
 
 
-@functools.cache
-def kinematic_model() -> mujoco.MjModel:
-    """The OP3's kinematic tree (Menagerie ``robotis_op3``, via the sim's loader) without meshes: forward
-    kinematics only, fast to compile.
-
-    The robot description is the same for the simulated and the real robot, so this is not simulator state.
-    """
+def kinematic_spec() -> mujoco.MjSpec:
+    """The OP3's description (Menagerie ``robotis_op3``, via the sim's loader) without meshes, not yet compiled."""
     from wildwalk.sim.model import load_op3_spec
 
     spec = load_op3_spec()
@@ -54,7 +49,16 @@ def kinematic_model() -> mujoco.MjModel:
             spec.delete(geom)
     for mesh in list(spec.meshes):
         spec.delete(mesh)
-    return spec.compile()
+    return spec
+
+
+@functools.cache
+def kinematic_model() -> mujoco.MjModel:
+    """The OP3's kinematic tree without meshes: forward kinematics only, fast to compile.
+
+    The robot description is the same for the simulated and the real robot, so this is not simulator state.
+    """
+    return kinematic_spec().compile()
 
 
 def sole_points(model: mujoco.MjModel, body: int) -> np.ndarray:
@@ -104,6 +108,12 @@ class LegKinematics:
         return np.array([pts[self.foot_of_point == i].mean(axis=0) for i in range(2)])
 
 
+def contact_point(points: np.ndarray, prev_points: np.ndarray) -> int:
+    """The sole point assumed to stand still over a step: the lowest on average over both ends of it (heading-frame
+    points at the step's end and start; module docstring). Its depth is the reward's support height."""
+    return int(np.argmin(points[:, 2] + prev_points[:, 2]))
+
+
 class VelocityEstimator:
     """Stateful no-slip velocity estimate over consecutive sensor frames (heading frame, m/s)."""
 
@@ -137,7 +147,7 @@ class VelocityEstimator:
         dt = float(frame.time) - self._prev_time
         if not (0.0 < dt < 10 * self.nominal_dt):
             dt = self.nominal_dt
-        contact = int(np.argmin(points[:, 2] + self._prev_points[:, 2]))
+        contact = contact_point(points, self._prev_points)
         self.stance_foot = int(self.kinematics.foot_of_point[contact])
         self.velocity = -(points[contact] - rot_z(-heading_delta) @ self._prev_points[contact]) / dt
         self.support_height = float(-points[contact, 2])

@@ -12,6 +12,10 @@ Roles, as in Acme, talk only through narrow interfaces:
 The learner checkpoints every ``checkpoint_interval_s`` and at exit (also on Ctrl-C / SIGTERM). ``resume=True``
 rebuilds replay and the env-step count from ``episodes/`` (every episode ever collected — including those after
 the last checkpoint) and the learner and its SGD-step count from the newest checkpoint.
+
+With ``replay.prior_episodes`` the episodes of earlier runs fill a second replay that every batch mixes in
+(:mod:`wildwalk.training.prior_data`), reloaded from their directories on every start and resume; with
+``train.init_from`` a new run's learner starts from another run's checkpoint (:mod:`wildwalk.training.init_from`).
 """
 
 from __future__ import annotations
@@ -30,7 +34,9 @@ from wildwalk.actor import Actor
 from wildwalk.config import RunConfig, evaluation_config
 from wildwalk.builders import EVAL_ACTOR_INDEX, actor_seed, build_agent, build_env
 from wildwalk.errors import WildwalkError
+from wildwalk.health.monitor import HealthMonitor, warning_message
 from wildwalk.replay import EpisodeStore, RateLimiter, ReplayBuffer
+from wildwalk.replay.mixed import MixedSampler
 from wildwalk.training.checkpoint import CheckpointDir
 from wildwalk.training.evaluation import episode_row
 from wildwalk.training.metrics import MetricsLogger, read_metrics
@@ -62,6 +68,11 @@ class RunPaths:
     @property
     def episodes(self) -> Path:
         return self.root / "episodes"
+
+    @property
+    def prior(self) -> Path:
+        """What prior data and initial networks each start of the run used (wildwalk.training.prior_data)."""
+        return self.root / "prior.json"
 
 
 # A second stop signal this soon after the first is the same request delivered twice (see _defer_stop_signals).
@@ -95,7 +106,9 @@ class LearnerWeights:
 class InlineRunner:
     def __init__(self, config: RunConfig, run_dir: str | Path, resume: bool = False, quiet: bool = False,
                  local_actors: int | None = None):
-        self.config = config
+        from wildwalk.training import prior_data
+
+        self.config = config = prior_data.absolute_paths(config)
         self.paths = RunPaths(Path(run_dir))
         self.resume = resume
         self.quiet = quiet
@@ -114,8 +127,12 @@ class InlineRunner:
         self.checkpoints = CheckpointDir(self.paths.checkpoints, keep=config.train.keep_checkpoints)
 
         env_steps, sgd_steps, self._episodes, self._time_offset, self._experiment_offset = self._restore()
+        # Prior episodes of earlier runs: a second, read-only replay mixed into every batch; never given this run's.
+        self.prior = self._load_prior()
+        self.sampler = self.replay if self.prior is None else MixedSampler(self.replay, self.prior, r.prior_fraction)
         self.limiter = RateLimiter(r.sgd_per_env_step, r.min_replay_steps, r.actors_wait, env_steps, sgd_steps)
         self.metrics = MetricsLogger(self.paths.root)
+        self.health = HealthMonitor()  # live joint health per robot: warning rows as a joint crosses its threshold
         self.progress: TrainingProgress | None = None
         self._start = time.monotonic()
         self._collect_done = threading.Event()  # target reached: actors stop between episodes
@@ -149,6 +166,9 @@ class InlineRunner:
                     f"{root} already holds a run ({self.paths.episodes} is not empty): pass --resume to continue it "
                     "or choose another --run-dir"
                 )
+            from wildwalk.training.prior_data import find_sources
+
+            find_sources(self.config, self.paths.episodes, self.resume)  # missing prior data: refused before writing
             root.mkdir(parents=True, exist_ok=True)
             self.config.save(self.paths.config)
         except OSError as exc:  # read-only or unwritable run directory, a full disk
@@ -156,7 +176,10 @@ class InlineRunner:
 
     def _restore(self) -> tuple[int, int, int, float, float]:
         """(env steps, sgd steps, episodes, elapsed seconds, experiment seconds) for a fresh or a resumed run."""
+        self._initialised_from = None  # train.init_from's checkpoint, when this start used it
+        self._checkpoint_prior_rng = None
         if not self.resume:
+            self._init_networks()
             return 0, 0, 0, 0.0, 0.0
         # Temp files of writes a crash interrupted hold nothing acknowledged (a write counts once renamed) and
         # would otherwise stay, filling the disk a full disk may have been the reason for the crash.
@@ -219,7 +242,10 @@ class InlineRunner:
             load_learner_state(self.agent.learner, state, path)
             sgd_steps = int(state["counters"]["sgd_steps"])
             self.replay.set_rng_state(json.loads(state["replay_rng"]))
-        elif env_steps:
+            self._checkpoint_prior_rng = state.get("prior_replay_rng")
+        else:
+            self._init_networks()  # no checkpoint of its own yet: a fine-tuning run starts again from its source
+        if found is None and env_steps:
             # Stopped before its first checkpoint: the learner starts afresh. The SGD steps the lost learner was
             # owed are not owed to the new one — taken at once, on a replay that does not change until they are,
             # they would overfit it (actors wait meanwhile when replay.actors_wait is set).
@@ -234,6 +260,33 @@ class InlineRunner:
         # Each process's envs start their experiment clock at 0: carry the earlier segments' experiment time on.
         experiment = max((row.get("experiment_time") or 0.0 for row in rows), default=0.0)
         return env_steps, sgd_steps, episodes, float(elapsed), float(experiment)
+
+    def _init_networks(self) -> None:
+        """``train.init_from``: the learner starts from that run's checkpoint (a new run, or one resumed before
+        its first checkpoint)."""
+        if self.config.train.init_from is None:
+            return
+        from wildwalk.training.init_from import init_learner
+
+        self._initialised_from = init_learner(self.agent.learner, self.config.train.init_from)
+
+    def _load_prior(self) -> ReplayBuffer | None:
+        """The prior replay (``replay.prior_episodes``), recorded with the initial networks in ``RUN/prior.json``."""
+        from wildwalk.training import prior_data
+
+        loaded = prior_data.load_prior(self.config, self.agent.observation_space, self.agent.action_space,
+                                       self.paths.episodes, resume=self.resume)
+        if loaded is None and self._initialised_from is None:
+            return None
+        entry = dict(loaded.provenance) if loaded is not None else {"time": time.strftime("%Y-%m-%d %H:%M:%S"),
+                                                                      "resume": self.resume, "sources": []}
+        entry["init_from"] = self._initialised_from
+        prior_data.record(self.paths.root, entry)
+        if loaded is None:
+            return None
+        if self._checkpoint_prior_rng is not None:
+            loaded.replay.set_rng_state(json.loads(self._checkpoint_prior_rng))
+        return loaded.replay
 
     # ------------------------------------------------------------------ helpers
     def elapsed(self) -> float:
@@ -253,6 +306,8 @@ class InlineRunner:
                 "replay_rng": json.dumps(self.replay.rng_state()),
                 "time": self.elapsed(),
             }
+            if self.prior is not None:
+                state["prior_replay_rng"] = json.dumps(self.prior.rng_state())
             return self.checkpoints.save(state, step=self.limiter.sgd_steps)
 
     # ------------------------------------------------------------------ actor side
@@ -315,8 +370,27 @@ class InlineRunner:
         self.metrics.write(row, tb_prefix="train", tb_step=env_steps)
         if self.progress is not None:
             self.progress.episode(row["episode_return"])
+        self._watch_health(episode, env_steps)
         if env_steps >= self.config.train.steps:
             self._collect_done.set()
+
+    def _watch_health(self, episode: Episode, env_steps: int) -> None:
+        """Joint health (wildwalk.health.monitor): a warning row in metrics.jsonl, TensorBoard and the console
+        the moment a robot's joint crosses its threshold. A failure here is logged, never stops the run."""
+        try:
+            warnings = self.health.observe(episode)
+        except Exception:  # noqa: BLE001
+            import logging
+
+            logging.getLogger(__name__).exception("joint health check failed on episode %s",
+                                                  episode.info.get("episode_id"))
+            return
+        for warning in warnings:
+            self.metrics.write({**warning, "time": self.elapsed(), "env_steps": env_steps},
+                               tb_prefix=f"health/{warning['robot']}/{warning['joint']}/{warning['metric']}",
+                               tb_step=env_steps)
+            if self.progress is not None:
+                self.progress.log(warning_message(warning))
 
     def _eval_due(self) -> bool:
         with self._eval_lock:
@@ -400,6 +474,10 @@ class InlineRunner:
                 self.progress.log(f"the learner owes {owed:,} SGD steps ({float(self.limiter.ratio):g} per env step "
                                   f"x {self.limiter.env_steps:,} env steps, {self.limiter.sgd_steps:,} taken): the "
                                   "actors wait until it has taken them, on the replay as it stands")
+        if self.prior is not None:
+            self.progress.log(f"prior data: {self.prior.num_episodes:,} episodes, {self.prior.num_steps:,} steps "
+                              f"({', '.join(self.config.replay.prior_episodes)}), "
+                              f"{self.config.replay.prior_fraction:g} of every batch; see {self.paths.prior}")
         if self.limiter.env_steps >= t.steps:
             self._collect_done.set()
         threads = [threading.Thread(target=self._actor_loop, args=(i,), name=f"actor-{i}", daemon=True)
@@ -430,7 +508,7 @@ class InlineRunner:
                     # only two step functions are ever compiled.
                     sizes = [chunk] if granted == chunk else [1] * granted
                     for size in sizes:
-                        batches = [self.replay.sample(self.config.dmpo.batch_size) for _ in range(size)]
+                        batches = [self.sampler.sample(self.config.dmpo.batch_size) for _ in range(size)]
                         with self._learner_lock:
                             learner_metrics = self.agent.learner.step_many(batches)
                         for k, v in learner_metrics.items():
@@ -505,4 +583,6 @@ class InlineRunner:
             sgd_steps_per_s=(self.limiter.sgd_steps - sgd0) / dt if dt > 0 else 0.0,
             replay_steps=self.replay.num_steps,
         )
+        if self.prior is not None:
+            row["prior_replay_steps"] = self.prior.num_steps
         self.metrics.write(row, tb_prefix="learner", tb_step=self.limiter.env_steps)

@@ -314,3 +314,13 @@ class DMPOLearner:
                 raise ValueError(f"checkpoint does not match this network: shape {np.shape(new)} != {np.shape(ref)}")
         self._state = jax.tree.map(lambda ref, x: jnp.asarray(x, dtype=jnp.asarray(ref).dtype), self._state, restored)
         self._weights_cache = None
+
+    def start_from(self, d: dict) -> None:
+        """Begin from another run's state (``--init-from``, fine-tuning): its parameters, target networks, duals and
+        optimiser moments; the update counters start at 0 and the random key stays this learner's own, so this
+        run counts its own steps and does not replay the other run's sampling noise."""
+        own_key = self._state.key
+        self.load_state_dict(d)
+        zero = jnp.zeros_like(self._state.steps)
+        self._state = self._state._replace(steps=zero, skipped=jnp.zeros_like(self._state.skipped), key=own_key)
+        self._weights_cache = None
