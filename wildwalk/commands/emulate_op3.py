@@ -23,6 +23,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     from wildwalk.sim.locations import LOCATIONS
 
     parser.add_argument("--location", default="lab", help=f"simulated court: {' | '.join(LOCATIONS)}")
+    parser.add_argument("--context", default="nominal", help="the simulated robot's context (e.g. robot3: worn servos)")
     parser.add_argument("--seed", type=int, default=0, help="seed for textures, start pose and sensor noise")
     parser.add_argument("--start", default="stand", choices=STARTS, help="standing, or lying on front / back")
     parser.add_argument("--no-camera", action="store_true", help="do not render or publish camera frames")
@@ -42,7 +43,7 @@ def run(args: argparse.Namespace) -> int:
     os.environ.setdefault("ROS_MASTER_URI", "http://127.0.0.1:11311")
     if args.ros_ip or not (os.environ.get("ROS_IP") or os.environ.get("ROS_HOSTNAME")):
         os.environ["ROS_IP"] = args.ros_ip or "127.0.0.1"  # loopback only unless asked
-    config = EmulatorConfig(location=args.location, seed=args.seed, camera=not args.no_camera,
+    config = EmulatorConfig(location=args.location, context=args.context, seed=args.seed, camera=not args.no_camera,
                             camera_size=args.camera_size, camera_every=args.camera_every,
                             sensor_noise=not args.no_noise, start=args.start)
     stop = threading.Event()

@@ -57,6 +57,7 @@ KNOWN_MODULES = (api.MODULE_NONE, api.MODULE_ACTION)
 @dataclasses.dataclass(frozen=True)
 class EmulatorConfig:
     location: str = DEFAULT_LOCATION
+    context: str = "nominal"  # the simulated robot's context (wildwalk.sim.locations), e.g. the worn robot3
     seed: int = 0
     camera: bool = True
     camera_size: int = 128  # square rgb8 frames; the driver reduces them to the agent's image size
@@ -88,7 +89,7 @@ class OP3Emulator:
         self.config = config
         self._owns_transport = transport is None
         self.transport = RosTransport(config.node_name) if transport is None else transport  # fails fast: no master
-        self.sim = SimOP3(SimConfig(location=config.location, camera=config.camera,
+        self.sim = SimOP3(SimConfig(location=config.location, context=config.context, camera=config.camera,
                                     sensor_noise=config.sensor_noise, image_size=config.camera_size),
                           seed=config.seed)
         self.control_dt = self.sim.control_dt
