@@ -37,6 +37,20 @@ def test_right_ranges_are_left_negated():
         assert JOINT_UPPER[right] == pytest.approx(-JOINT_LOWER[left]), JOINT_NAMES[right]
 
 
+def test_walk_ready_is_mirror_symmetric():
+    """Kills sign and value mutations of one side of the walk-ready pose (a lopsided start pose for every episode).
+    ROBOTIS page 9 itself is symmetric to 0.01 rad: its shoulder rolls are 0.79 and -0.80."""
+    for left, right in PAIRS:
+        assert WALK_READY[right] == pytest.approx(-WALK_READY[left], abs=0.011), JOINT_NAMES[right]
+
+
+def test_the_shared_limits_cannot_be_changed_by_a_caller():
+    """Kills dropping the read-only flags: one module writing into these would change every other's limits."""
+    for array in (JOINT_LOWER, JOINT_UPPER, WALK_READY):
+        with pytest.raises(ValueError, match="read-only"):
+            array[0] = 0.0
+
+
 def test_negated_right_angles_mirror_the_body_in_the_model(kinematics):
     """The rule 'right = -left' holds only if the model's right axes mirror the left ones: check by kinematics."""
     _, body_positions = kinematics

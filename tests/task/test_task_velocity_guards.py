@@ -40,3 +40,31 @@ def test_an_estimate_before_reset_starts_from_that_frame():
     later = SensorFrame(time=0.05, joint_pos=np.array(WALK_READY), accel=frame.accel, gyro=frame.gyro,
                         orientation=frame.orientation, image=None)
     np.testing.assert_allclose(estimator.update(later, 0.0), np.zeros(3), atol=1e-12)  # standing still
+
+
+@pytest.mark.parametrize("gap, expected_dt", [
+    (0.0, 0.05),    # a repeated timestamp (stalled clock): the nominal step, never a division by zero
+    (0.1, 0.1),     # one frame late: the real interval
+    (0.45, 0.45),   # up to ten nominal steps: still the real interval
+    (0.5, 0.05),    # ten steps or more (a pause, a clock jump): the nominal step
+    (0.52, 0.05),
+    (1.0, 0.05),
+])
+def test_the_interval_a_velocity_is_measured_over(gap, expected_dt):
+    """Mutations this fails on: the interval check inverted, its bounds moved (``1.0 <``, ``<=``, ``11 ×``,
+    ``10 /``) or the fallback dropped (``dt = None``)."""
+    stand = np.array(WALK_READY)
+    moved = stand.copy()
+    moved[[12, 18]] += [0.05, -0.05]  # both ankles pitch: the soles move under the torso
+    first = SensorFrame(time=1.0, joint_pos=stand, accel=np.array([0.0, 0.0, 9.81]), gyro=np.zeros(3),
+                        orientation=np.array([1.0, 0.0, 0.0, 0.0]), image=None)
+    second = SensorFrame(time=1.0 + gap, joint_pos=moved, accel=first.accel, gyro=first.gyro,
+                         orientation=first.orientation, image=None)
+    estimator = VelocityEstimator(0.05)
+    estimator.reset(first)
+    velocity = estimator.update(second, 0.0)
+    before, after = estimator.points_in_heading_frame(first), estimator.points_in_heading_frame(second)
+    contact = np.argmin(before[:, 2] + after[:, 2])
+    displacement = after[contact] - before[contact]
+    assert np.linalg.norm(displacement) > 1e-3
+    np.testing.assert_allclose(velocity, -displacement / expected_dt, rtol=1e-9)
