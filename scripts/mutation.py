@@ -39,7 +39,7 @@ MODULES: dict[str, list[str]] = {
     "wildwalk/task/termination.py": ["tests/task/test_task_termination.py"],
     "wildwalk/task/actions.py": ["tests/task/test_task_actions.py"],
     "wildwalk/robot/joint_limits.py": ["tests/robot/test_joint_limits.py", "tests/task/test_task_actions.py"],
-    "wildwalk/task/standup.py": ["tests/task/test_task_standup.py"],
+    "wildwalk/task/standup.py": ["tests/task/test_task_standup.py", "tests/task/test_task_standup_decisions.py"],
     "wildwalk/agents/dmpo/losses.py": ["tests/agents/test_dmpo_losses.py"],
     "wildwalk/replay/buffer.py": ["tests/replay/test_replay_buffer.py", "tests/replay/test_replay_buffer_capacity.py"],
     "wildwalk/replay/rate_limiter.py": ["tests/replay/test_rate_limiter.py"],
