@@ -19,8 +19,7 @@ import dataclasses
 
 import numpy as np
 
-from wildwalk.robot.base import NUM_JOINTS
-from wildwalk.task.history import HEADING_FEATURES, HISTORY_FIELDS, proprio_layout
+from wildwalk.task.history import HEADING_FEATURES, HISTORY_FIELDS, newest_entries
 from wildwalk.types import Episode
 
 _STEP_WIDTH = sum(w for _, w in HISTORY_FIELDS)
@@ -55,13 +54,9 @@ def from_proprio(proprio: np.ndarray) -> JointSignals:
     if p.ndim != 2:
         raise ValueError(f"proprio must be (T + 1, width), got shape {p.shape}")
     h = history_length(p.shape[1])
-    layout = proprio_layout(h)
-
-    def newest(name: str, width: int) -> np.ndarray:
-        return p[:, layout[name]].reshape(len(p), h, width)[:, -1].copy()
-
-    return JointSignals(measured=newest("joint_pos", NUM_JOINTS), command=newest("command", NUM_JOINTS),
-                        accel=newest("accel", 3), gyro=newest("gyro", 3), gravity=newest("gravity", 3))
+    return JointSignals(**{field: newest_entries(p, h, name) for field, name in (
+        ("measured", "joint_pos"), ("command", "command"), ("accel", "accel"), ("gyro", "gyro"),
+        ("gravity", "gravity"))})
 
 
 def episode_signals(episode: Episode) -> JointSignals:

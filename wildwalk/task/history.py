@@ -51,6 +51,14 @@ def proprio_layout(history_length: int = 5) -> dict[str, slice]:
     return out
 
 
+def newest_entries(proprio: np.ndarray, history_length: int, name: str) -> np.ndarray:
+    """(N, width): the most recent entry of history ``name`` in each of N stored observations ``proprio`` (N, P) —
+    what readers of episode files (relabelling, joint health) take from the history."""
+    width = dict(HISTORY_FIELDS)[name]
+    p = np.asarray(proprio)
+    return p[:, proprio_layout(history_length)[name]].reshape(len(p), history_length, width)[:, -1].copy()
+
+
 PROPRIO_SIZE = proprio_size(5)
 PROPRIO_LAYOUT = proprio_layout(5)
 assert PROPRIO_SIZE == 262  # the paper's Table 1

@@ -72,20 +72,16 @@ def inputs_from_proprio(proprio: np.ndarray, discounts: np.ndarray, history_leng
     """Approximate (T, 6) reward inputs of an episode from its (T + 1, P) proprio observations (module docstring,
     source 2). ``discounts`` give the termination flags; the episode must be valid (no sensor fault)."""
     from wildwalk.task.attitude import tilt_matrix_of_gravity
-    from wildwalk.task.history import HISTORY_FIELDS, proprio_layout, proprio_size
+    from wildwalk.task.history import newest_entries, proprio_layout, proprio_size
     from wildwalk.task.velocity import LegKinematics, contact_point
 
     proprio = np.asarray(proprio, dtype=np.float64)
     if proprio.ndim != 2 or proprio.shape[1] != proprio_size(history_length):
         raise ValueError(f"proprio must be (T+1, {proprio_size(history_length)}) for history length "
                          f"{history_length}, got shape {proprio.shape}")
-    layout, widths = proprio_layout(history_length), dict(HISTORY_FIELDS)
-
-    def newest(name: str) -> np.ndarray:  # (T + 1, width): each observation's most recent entry
-        return proprio[:, layout[name]].reshape(len(proprio), history_length, widths[name])[:, -1]
-
-    joints, gravity, velocity = newest("joint_pos"), newest("gravity"), newest("velocity")
-    cos_sin = proprio[:, layout["heading_change"]]
+    joints, gravity, velocity = (newest_entries(proprio, history_length, name)
+                                 for name in ("joint_pos", "gravity", "velocity"))
+    cos_sin = proprio[:, proprio_layout(history_length)["heading_change"]]
     kinematics = LegKinematics()
     points = [kinematics.points_in_torso(q) @ tilt_matrix_of_gravity(g).T for q, g in zip(joints, gravity, strict=True)]
     rows = []
