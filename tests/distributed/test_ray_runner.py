@@ -31,11 +31,13 @@ def test_ray_actors_come_and_go_and_crashed_ones_restart(tmp_path):
             os.kill(r.actor_pid("ray-0"), signal.SIGKILL)  # a robot's process dies mid-episode
         elif plan["added"] is None and steps >= 2000:
             plan["added"] = r.add_actor("garden")
-        elif not plan["removed"] and steps >= 3500:
+        elif not plan["removed"] and steps >= 3000:
             r.remove_actor("ray-1")
             plan["removed"] = True
-        elif plan["removed"] and not plan.get("shrunk") and steps >= 4500:
-            (run_dir / "actors").write_text("1\n")  # an operator's way: the newest (ray-2) goes
+        elif plan["removed"] and not plan.get("shrunk") and steps >= 3500:
+            # an operator's way: the newest (ray-2) goes; 2,500 steps before the end, so that the runner's file poll
+            # sees it even when a loaded machine stretches its polls
+            (run_dir / "actors").write_text("1\n")
             plan["shrunk"] = True
 
     summary = runner.run(on_poll=on_poll)
