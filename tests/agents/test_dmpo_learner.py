@@ -222,3 +222,38 @@ def test_critic_layer_norm_normalises_every_hidden_layer():
     normed = DMPOAgent(cfg.replace(critic_layer_norm=True), BLIND, ACTIONS, seed=0).learner.state.params
     assert norms(plain["critic"]) == 1 and norms(normed["critic"]) == 3
     assert norms(plain["policy"]) == norms(normed["policy"]) == 1
+
+
+def test_critic_dropout_acts_only_while_the_critic_learns():
+    """``critic_dropout`` (DroQ) drops units in the learner's critic passes, never in a deterministic one: with the
+    same parameters, a deterministic pass equals the network without dropout, two dropout keys give two different
+    outputs, and the learner's step with dropout differs from the one without but is reproducible from its seed.
+    (Catches dropout left on at evaluation, or never switched on in the learner.)"""
+    from wildwalk.agents.dmpo.networks import make_networks
+
+    cfg = SMALL.replace(critic_dropout=0.5)
+    nets, plain = make_networks(cfg, BLIND, A), make_networks(SMALL, BLIND, A)
+    params = nets.init(jax.random.PRNGKey(0))
+    feats = nets.encoder.apply(params["encoder"], nets.spec.zeros(4) | {"proprio": np.ones((4, 5), np.float32)})
+    act = jnp.full((4, A), 0.3)
+    det = nets.critic.apply(params["critic"], feats, act)
+    np.testing.assert_array_equal(np.asarray(det), np.asarray(plain.critic.apply(params["critic"], feats, act)))
+    drop = [nets.critic.apply(params["critic"], feats, act, deterministic=False, rngs={"dropout": jax.random.PRNGKey(k)})
+            for k in (1, 2)]
+    assert not np.allclose(drop[0], drop[1]) and not np.allclose(drop[0], det)
+
+    batch = make_batch(BLIND, seed=4)
+    after = {}
+    for name, c in (("plain", SMALL), ("drop", cfg), ("drop again", cfg)):
+        agent = DMPOAgent(c, BLIND, ACTIONS, seed=5)
+        m = agent.learner.step(batch)
+        assert np.isfinite(m["critic_loss"]) and m["skipped_updates"] == 0
+        after[name] = np.concatenate([np.ravel(x) for x in jax.tree.leaves(agent.learner.state.params["critic"])])
+    assert not np.allclose(after["plain"], after["drop"])
+    np.testing.assert_array_equal(after["drop"], after["drop again"])
+
+
+@pytest.mark.parametrize("rate", [-0.1, 1.0, True])
+def test_critic_dropout_outside_zero_one_is_refused(rate):
+    with pytest.raises(ConfigError, match="critic_dropout"):
+        SMALL.replace(critic_dropout=rate)

@@ -61,6 +61,8 @@ class DMPOConfig:
     policy_hidden: tuple[int, ...] = (256, 256, 256)
     critic_hidden: tuple[int, ...] = (512, 512, 256)
     critic_layer_norm: bool = False  # LayerNorm in every critic layer (for update-to-data ratios well above 1)
+    # The target critic's bootstrap and E-step scores use dropout too, as in DroQ (Hiraoka et al. 2022).
+    critic_dropout: float = 0.0  # dropout rate in every critic layer while it learns (DroQ: 0.01 with LayerNorm)
     init_policy_std: float = 0.5  # the policy's standard deviation at initialisation (zero pre-activation)
     min_policy_std: float = 1e-6
     # Exploration noise of the acting policy, per episode: power spectrum ∝ 1/f^exponent. 0 is the paper's white
@@ -99,6 +101,9 @@ class DMPOConfig:
             value = getattr(self, name)
             if not value or not all(isinstance(v, int) and v > 0 for v in value):
                 raise ConfigError(name, value, "a non-empty tuple of positive integers")
+        d = self.critic_dropout
+        if isinstance(d, bool) or not isinstance(d, (int, float)) or not 0.0 <= d < 1.0:
+            raise ConfigError("critic_dropout", d, "a number in [0, 1) (0 = no dropout)")
         if not isinstance(self.critic_layer_norm, bool):
             raise ConfigError("critic_layer_norm", self.critic_layer_norm, "true | false")
         if self.encoder_stem not in ("space_to_depth", "avg_pool", "none"):

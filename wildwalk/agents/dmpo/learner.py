@@ -105,14 +105,20 @@ def dmpo_losses(
     policy_features = sg(enc.apply(params["encoder"], batch.next_observation))  # what the actors see, no gradient
     target_features = enc.apply(target_params["encoder"], batch.next_observation)
     t_mean, t_std = pol.apply(target_params["policy"], policy_features)
+    if config.critic_dropout > 0.0:  # DroQ: dropout in the target's and the online critic's forward passes
+        key, k_target_drop, k_online_drop = jax.random.split(key, 3)
+        target_drop = {"deterministic": False, "rngs": {"dropout": k_target_drop}}
+        online_drop = {"deterministic": False, "rngs": {"dropout": k_online_drop}}
+    else:  # no extra key split: the updates without dropout stay exactly as they were
+        target_drop = online_drop = {}
     actions = t_mean + t_std * jax.random.normal(key, (n, *t_mean.shape))  # (N, B, A)
-    next_logits = cri.apply(target_params["critic"], target_features, actions)  # (N, B, K)
+    next_logits = cri.apply(target_params["critic"], target_features, actions, **target_drop)  # (N, B, K)
     next_probs = sg(jax.nn.softmax(next_logits, axis=-1))  # (N, B, K)
     next_q = jnp.sum(next_probs * support, axis=-1)  # (N, B): target critic mean, scores for the E-step
 
     # 2. Critic: n-step distributional TD with the bootstrap a mixture over the sampled actions.
     features = enc.apply(params["encoder"], batch.observation)
-    logits = cri.apply(params["critic"], features, batch.action)
+    logits = cri.apply(params["critic"], features, batch.action, **online_drop)
     critic_loss, _ = L.categorical_critic_loss(logits, batch.reward, batch.discount, next_probs.mean(0), support)
 
     # 3. Policy: E-step (temperature duals), M-step (decoupled per-dimension KL).

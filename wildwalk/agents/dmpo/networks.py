@@ -165,13 +165,17 @@ class LayerNormMLP(nn.Module):
     # LayerNorm after every dense layer, not only the first: what keeps a critic trained many times per sample
     # from over-estimating (high update-to-data ratios: DroQ, "A Walk in the Park", BRO).
     norm_every_layer: bool = False
+    # Dropout on every dense layer's output, before its LayerNorm (DroQ, Hiraoka et al. 2022: a cheap stand-in
+    # for REDQ's critic ensemble that keeps high update-to-data ratios from over-fitting the replay). 0 = none.
+    dropout: float = 0.0
 
     @nn.compact
-    def __call__(self, x=None, first=None):
+    def __call__(self, x=None, first=None, deterministic: bool = True):
+        drop = lambda h: h if self.dropout == 0.0 else nn.Dropout(self.dropout)(h, deterministic)  # noqa: E731
         h = nn.Dense(self.hidden[0])(x) if first is None else first
-        x = jnp.tanh(nn.LayerNorm()(h))
+        x = jnp.tanh(nn.LayerNorm()(drop(h)))
         for width in self.hidden[1:]:
-            h = nn.Dense(width)(x)
+            h = drop(nn.Dense(width)(x))
             x = nn.elu(nn.LayerNorm()(h) if self.norm_every_layer else h)
         return x
 
@@ -206,9 +210,10 @@ class CategoricalCritic(nn.Module):
     num_atoms: int
     hidden: Sequence[int]
     norm_every_layer: bool = False
+    dropout: float = 0.0  # see LayerNormMLP; active only when called with deterministic=False and a "dropout" rng
 
     @nn.compact
-    def __call__(self, features, action):
+    def __call__(self, features, action, deterministic: bool = True):
         # Score what would be executed: actors clip to [-1, 1], so replay holds only in-range actions, while the
         # E-step's samples from the (unsquashed) policy are often outside. Unclipped, the critic extrapolates
         # there — linearly, often upwards — and MPO chases that fiction (seen on the OP3: policy means past ±5).
@@ -216,7 +221,7 @@ class CategoricalCritic(nn.Module):
         action = jnp.clip(action, -1.0, 1.0)
         first = nn.Dense(self.hidden[0], name="first_features")(features) + nn.Dense(
             self.hidden[0], use_bias=False, name="first_action")(action)
-        x = LayerNormMLP(self.hidden, self.norm_every_layer)(first=first)
+        x = LayerNormMLP(self.hidden, self.norm_every_layer, self.dropout)(first=first, deterministic=deterministic)
         init = nn.initializers.variance_scaling(0.01, "fan_in", "truncated_normal")  # near-uniform at the start
         return nn.Dense(self.num_atoms, kernel_init=init)(x)
 
@@ -250,6 +255,7 @@ def make_networks(config: DMPOConfig, observation_space: gymnasium.spaces.Dict, 
         encoder=Encoder(spec, tuple(config.encoder_channels), config.encoder_res_blocks, config.encoder_embedding,
                         config.encoder_stem, config.encoder_stem_factor),
         policy=GaussianPolicy(action_dim, tuple(config.policy_hidden), config.init_policy_std, config.min_policy_std),
-        critic=CategoricalCritic(config.num_atoms, tuple(config.critic_hidden), config.critic_layer_norm),
+        critic=CategoricalCritic(config.num_atoms, tuple(config.critic_hidden), config.critic_layer_norm,
+                                config.critic_dropout),
         support=np.linspace(config.v_min, config.v_max, config.num_atoms, dtype=np.float32),
     )
