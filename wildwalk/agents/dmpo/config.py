@@ -58,6 +58,7 @@ class DMPOConfig:
     # 32x32x24; about 4x fewer conv FLOPs), "avg_pool" (lossy, cheapest) or "none" (full resolution, slowest).
     encoder_stem: str = "space_to_depth"
     encoder_stem_factor: int = 2
+    image_shift: int = 0  # DrQ random shift of the learner's images by up to this many pixels (0 = off; see augment.py)
     policy_hidden: tuple[int, ...] = (256, 256, 256)
     critic_hidden: tuple[int, ...] = (512, 512, 256)
     critic_layer_norm: bool = False  # LayerNorm in every critic layer (for update-to-data ratios well above 1)
@@ -101,6 +102,8 @@ class DMPOConfig:
             value = getattr(self, name)
             if not value or not all(isinstance(v, int) and v > 0 for v in value):
                 raise ConfigError(name, value, "a non-empty tuple of positive integers")
+        if isinstance(self.image_shift, bool) or not isinstance(self.image_shift, int) or self.image_shift < 0:
+            raise ConfigError("image_shift", self.image_shift, "an integer >= 0 (pixels; 0 = no augmentation)")
         d = self.critic_dropout
         if isinstance(d, bool) or not isinstance(d, (int, float)) or not 0.0 <= d < 1.0:
             raise ConfigError("critic_dropout", d, "a number in [0, 1) (0 = no dropout)")

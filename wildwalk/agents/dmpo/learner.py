@@ -2,6 +2,7 @@
 stateful wrapper (``DMPOLearner``) that owns the current state, its version and checkpoints.
 
 One step, top to bottom (see ``dmpo_losses``):
+  0. With ``image_shift`` (vision): every sampled o and o' is shifted by a random few pixels (DrQ, augment.py).
   1. At the bootstrap states o' = o_{t+k}: sample N actions from the target policy; score them with the target
      critic (its distribution for the critic target, its mean for the E-step).
   2. Critic: cross-entropy to the projected n-step target, the bootstrap a mixture over the N sampled actions.
@@ -29,6 +30,7 @@ import numpy as np
 import optax
 
 from wildwalk.agents.dmpo import losses as L
+from wildwalk.agents.dmpo.augment import shift_observation
 from wildwalk.agents.dmpo.config import DMPOConfig
 from wildwalk.agents.dmpo.networks import DMPONetworks
 from wildwalk.types import Batch
@@ -101,9 +103,15 @@ def dmpo_losses(
     sg = jax.lax.stop_gradient
     n = config.num_samples
 
+    observation, next_observation = batch.observation, batch.next_observation
+    if config.image_shift > 0 and networks.spec.image_keys:  # DrQ: the learner sees randomly shifted views
+        key, k_obs, k_next = jax.random.split(key, 3)
+        observation = shift_observation(observation, networks.spec.image_keys, k_obs, config.image_shift)
+        next_observation = shift_observation(next_observation, networks.spec.image_keys, k_next, config.image_shift)
+
     # 1. Target side at the bootstrap states o'.
-    policy_features = sg(enc.apply(params["encoder"], batch.next_observation))  # what the actors see, no gradient
-    target_features = enc.apply(target_params["encoder"], batch.next_observation)
+    policy_features = sg(enc.apply(params["encoder"], next_observation))  # what the actors see, no gradient
+    target_features = enc.apply(target_params["encoder"], next_observation)
     t_mean, t_std = pol.apply(target_params["policy"], policy_features)
     if config.critic_dropout > 0.0:  # DroQ: dropout in the target's and the online critic's forward passes
         key, k_target_drop, k_online_drop = jax.random.split(key, 3)
@@ -117,7 +125,7 @@ def dmpo_losses(
     next_q = jnp.sum(next_probs * support, axis=-1)  # (N, B): target critic mean, scores for the E-step
 
     # 2. Critic: n-step distributional TD with the bootstrap a mixture over the sampled actions.
-    features = enc.apply(params["encoder"], batch.observation)
+    features = enc.apply(params["encoder"], observation)
     logits = cri.apply(params["critic"], features, batch.action, **online_drop)
     critic_loss, _ = L.categorical_critic_loss(logits, batch.reward, batch.discount, next_probs.mean(0), support)
 
