@@ -138,3 +138,41 @@ def test_driver_config_is_validated():
         RosOP3Config(stale_after_s=0.01)
     with pytest.raises(ConfigError, match="image_size"):
         RosOP3Config(image_size=65)
+
+
+def test_a_command_goes_out_when_submitted_and_the_next_frame_is_read_after_it():
+    """The simulator's contract on the real-time loop: the frame ``act(q)`` returns was read after ``q`` went out
+    (SimOP3.act applies q, then steps). A loop that queued q for its next tick would send it just after that
+    tick's read, and every frame would answer the previous command (one period more delay than in simulation).
+    A late policy still holds at the ticks it missed, once per tick, and nothing extra is sent otherwise."""
+    from wildwalk.realtime.loop import ControlLoop, SensorReading
+    from wildwalk.robot.joint_limits import WALK_READY
+    from wildwalk.robot.safety import SafetyLayer
+
+    sent: list[tuple[float, np.ndarray]] = []
+
+    def read() -> SensorReading:
+        t = time.monotonic()
+        return SensorReading(joint_pos=WALK_READY.copy(), joint_time=t, accel=np.array([0.0, 0.0, 9.81]),
+                             gyro=np.zeros(3), orientation=np.array([1.0, 0.0, 0.0, 0.0]), imu_time=t)
+
+    loop = ControlLoop(0.05, read, lambda q: sent.append((time.monotonic(), q.copy())), SafetyLayer(), EStop(),
+                       stale_after_s=0.5)
+    try:
+        loop.latest(2.0)
+        for k in range(8):
+            q = WALK_READY.copy()
+            q[0] += 0.01 * (k + 1)
+            before = len(sent)
+            after = loop.submit(q)
+            out = [t for t, targets in sent[before:] if np.allclose(targets, q)]  # (a tick's hold may come first)
+            assert out, "q was not sent when submitted"  # out at once, not at the next tick
+            frame = loop.next_frame(after, 2.0)
+            assert frame.time > out[0]  # the answering frame was read after q went out
+        counts = loop.stats.summary()["counts"]
+        assert counts.get("hold_no_command", 0) <= 1  # a prompt consumer: no tick had to hold (bar a hiccup)
+        time.sleep(0.26)  # nobody acts for five periods: each tick holds, re-sending the last safe command
+        held = loop.stats.summary()["counts"]["hold_no_command"] - counts.get("hold_no_command", 0)
+        assert 3 <= held <= 7 and np.allclose(sent[-1][1], q)
+    finally:
+        loop.stop()

@@ -2,7 +2,7 @@
 and ``usb_cam_node``, so the driver, the real-time actor and a whole training run can be exercised end to end
 against a real ROS master without a robot.
 
-What it serves (names in :mod:`wildwalk.robot.op3_ros_api`), every 50 ms on the monotonic clock:
+What it serves (names in :mod:`wildwalk.robot.op3_ros_api`), every 50 ms (each step started by a goal, see "Rates"):
 
 - publishes ``/robotis/present_joint_states`` (the simulated encoders), ``/robotis/open_cr/imu`` (gyro and
   accelerometer; orientation = roll and pitch from the accelerometer with yaw 0, as the OpenCR reports it) and
@@ -14,9 +14,16 @@ What it serves (names in :mod:`wildwalk.robot.op3_ros_api`), every 50 ms on the 
 
 Where it differs from the real op3_manager (besides the service types, see :mod:`op3_ros_api`):
 
-- **Rates**: sensors at 20 Hz (the simulator's control period), not 125 Hz; goals take effect at the next 50 ms
-  physics step plus SimOP3's modelled servo latency. Camera frames are square (``camera_size``, default 128×128)
-  rather than the C920's 1280×720; the driver's centre crop makes both the same view.
+- **Rates**: sensors at 20 Hz (the simulator's control period), not 125 Hz. The real manager picks up a goal
+  within its 8 ms cycle; the emulator's physics moves in whole 50 ms steps, so instead each step *starts when a goal
+  arrives* (phase-locked to the driver's commands: a goal within half a period of when the next step is due starts
+  it, and while goals flow a late one is waited for up to half a period) and the goal takes effect SimOP3's
+  modelled latency later. The published state is the step's end state, so the driver's next read shows the goal
+  acting exactly as :meth:`SimOP3.act` would — one ``act`` per command, the simulator's timing through ROS.
+  Without goals (no driver, a page, a stalled client) steps run on the plain 50 ms clock. A free-running 50 ms
+  clock would instead apply a goal anywhere from 0 to 50 ms after it arrived, depending on the two loops' phase.
+  Camera frames are square (``camera_size``, default 128×128) rather than the C920's 1280×720; the driver's centre
+  crop makes both the same view.
 - **Goals are clipped to the policy's safe ranges** (SimOP3.act does), where the real ``none`` module writes any
   goal within the servos' own limits; the driver's safety layer clips to the same ranges first, so this only
   matters for a client that bypasses it.
@@ -41,7 +48,6 @@ import numpy as np
 
 from wildwalk.errors import ConfigError
 from wildwalk.realtime.stats import LoopStats
-from wildwalk.realtime.ticker import Ticker
 from wildwalk.robot import op3_ros_api as api
 from wildwalk.robot.base import IMAGE_SIZES, JOINT_NAMES, NUM_JOINTS, SensorFrame
 from wildwalk.robot.imu_filter import quat_from_accel
@@ -95,6 +101,8 @@ class OP3Emulator:
         self.control_dt = self.sim.control_dt
         self.stats = LoopStats(self.control_dt)
         self._lock = threading.Lock()
+        self._goal_arrived = threading.Condition(self._lock)  # a goal came since the last step (run() waits on it)
+        self._fresh_goal = False
         self._module = api.MODULE_NONE
         self._goal = np.array(WALK_READY)
         # Module switches, pages and resets, in the order they arrived (a brake sent just before the switch back
@@ -127,6 +135,8 @@ class OP3Emulator:
         with self._lock:
             if self._module == api.MODULE_NONE:
                 api.joint_positions(msg, self._goal)
+                self._fresh_goal = True
+                self._goal_arrived.notify_all()
 
     def _on_module(self, msg) -> None:
         with self._lock:
@@ -153,18 +163,50 @@ class OP3Emulator:
 
     # ----- the cycle -------------------------------------------------------------------------------------------
     def run(self, stop: threading.Event, duration_s: float | None = None, on_ready=None) -> None:
-        ticker = Ticker(self.control_dt)
+        """Step until ``stop`` (or ``duration_s``): each step starts when a goal arrives, or on the 50 ms clock
+        when none does (module docstring, "Rates")."""
+        period = self.control_dt
         end = None if duration_s is None else time.monotonic() + duration_s
         self._publish(self._frame, index=0)
         if on_ready is not None:
             on_ready()
+        due, locked, index = time.monotonic() + period, False, 0
         while not stop.is_set() and (end is None or time.monotonic() < end):
-            tick = ticker.wait()
+            by_goal = self._wait_for_step(due, locked, stop)
+            if by_goal is None:
+                continue
+            woke = time.monotonic()
+            index += 1
             self.stats.count("ticks")
-            self.stats.count("skipped_ticks", tick.skipped)
-            self.stats.record("jitter", tick.jitter)
-            self.step(tick.index)
-            self.stats.record("tick_work", time.monotonic() - tick.woke)
+            self.stats.count("goal_steps" if by_goal else "clock_steps")
+            if by_goal:
+                due = woke + period  # the phase follows the goals
+            else:
+                self.stats.record("jitter", max(0.0, woke - due))
+                skipped = int((woke - due) // period)  # a stalled emulator skips, never bursts to catch up
+                self.stats.count("skipped_ticks", skipped)
+                due += (skipped + 1) * period
+            locked = by_goal
+            self.step(index)
+            self.stats.record("tick_work", time.monotonic() - woke)
+
+    def _wait_for_step(self, due: float, locked: bool, stop: threading.Event) -> bool | None:
+        """Block until the next step may start: True when a goal starts it (one that arrived from half a period
+        before ``due``; while ``locked``, waited for until half a period after), False at the clock's deadline,
+        None when woken for ``stop`` (checked every 0.1 s)."""
+        half = self.control_dt / 2
+        deadline = due + (half if locked else 0.0)
+        with self._goal_arrived:
+            while not stop.is_set():
+                now = time.monotonic()
+                if self._fresh_goal and now >= due - half:
+                    self._fresh_goal = False
+                    return True
+                if now >= deadline:
+                    return False
+                wake = due - half if self._fresh_goal else deadline
+                self._goal_arrived.wait(min(max(wake - now, 0.0), 0.1))
+        return None
 
     def step(self, index: int) -> None:
         """One 50 ms cycle: apply requests, advance the simulated robot, publish its sensors."""

@@ -112,10 +112,17 @@ def court_geometry(config, context: EvalContext) -> dict[str, Any]:
 def eval_setup(config: RunConfig, name: str | None, side: str = "right"
                ) -> tuple[RunConfig, EvalContext, tuple[float, float, float] | None]:
     """How to build the OP3 court's env for evaluation context ``name`` (None: the run's training context): the
-    config to build it from (a wall-reaction context fixes every episode's start: teleport resets to that pose),
-    the context, and that start pose (None for the other contexts)."""
+    config to build it from (a wall-reaction context fixes every episode's start: teleport resets to that pose; a
+    named context's robot carries no calibration of the run's), the context, and that start pose (None for the
+    other contexts)."""
     context = get_eval_context(name or run_context(config))
     config = evaluation_config(config)
+    if name is not None and config.sim is not None:
+        # A named context names the robot evaluated on (robot3: the worn robot, its own wear); a run's calibration
+        # (``wildwalk calibrate``'s kp_scale ... joint_offsets) describes the simulator it trains in, so applying both
+        # would wear robot3 twice. Without a name: the run's own training simulator, calibration included, as the
+        # learner's evaluator runs it.
+        config = dataclasses.replace(config, sim=config.sim.uncalibrated())
     start = None
     if context.wall_reaction:
         start = wall_reaction_start(_extra_wall_layout(config), side)

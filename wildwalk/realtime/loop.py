@@ -1,22 +1,32 @@
-"""The 20 Hz control loop between a policy and a real robot: sensors sampled, one safe command sent, every tick.
+"""The 20 Hz control loop between a policy and a real robot: sensors sampled every tick, each command sent as soon
+as the policy answers, the last safe command again when it does not.
 
-Why a loop of its own rather than "send when the policy answers": a real robot does not wait. The loop runs on
-its own thread on a :class:`~wildwalk.realtime.ticker.Ticker` (monotonic clock, absolute deadlines) and at every
-tick
+Why send on the answer rather than at the next tick: the simulated robot (:class:`~wildwalk.robot.sim_op3.SimOP3`)
+applies ``act(q)``'s targets at once (after its modelled latency) and returns the frame after the physics step, so
+the frame that answers a command shows it acting for most of a period. A loop that queued the command for its next
+tick would send it just *after* that tick's sensors were read: every frame would answer the command before, one
+whole 50 ms period more delay on hardware than in the simulator the policy trained in (measured through the emulator:
+125 ms tracking lag instead of 75 ms, and a calibration biased until commands were shifted by a tick).
 
-1. reads the newest sensor messages and their age — joint states or IMU older than ``stale_after_s`` mean the
-   link or the robot's manager stalled: the tick's frame keeps the previous timestamp (the sensors were not read
-   anew; the task flags this as a stalled clock and stops the episode) and the pose is held;
-2. takes the newest command the consumer submitted since the previous tick; none (the policy is late, or nobody
-   is acting) means the last safe command is sent again — a late policy holds, it never leaves the servos
-   without a goal;
-3. passes it through the :class:`~wildwalk.robot.safety.SafetyLayer` (e-stop, stale sensors, joint limits, rate
-   bound, inclination stop) and sends it, unless a scripted motion owns the joints (the robot's action module);
-4. publishes the frame to whoever waits for it (:meth:`ControlLoop.next_frame`).
+Why a loop of its own at all: a real robot does not wait. The loop runs on its own thread on a
+:class:`~wildwalk.realtime.ticker.Ticker` (monotonic clock, absolute deadlines) and
 
-It records jitter, sensor age, command lead and deadline misses in :class:`~wildwalk.realtime.stats.LoopStats`.
-A deadline miss is a command that arrived after the tick it was meant for (counted when it arrives): the consumer
-got frame k and its command for tick k+1 came after tick k+1 had already held.
+1. at every tick reads the newest sensor messages and their age — joint states or IMU older than
+   ``stale_after_s`` mean the link or the robot's manager stalled: the tick's frame keeps the previous timestamp
+   (the sensors were not read anew; the task flags this as a stalled clock and stops the episode) and the pose is
+   held;
+2. on :meth:`ControlLoop.submit` passes the consumer's command through the
+   :class:`~wildwalk.robot.safety.SafetyLayer` (e-stop, stale sensors, joint limits, rate bound, inclination stop,
+   against the newest frame) and sends it, unless a scripted motion owns the joints (the robot's action module);
+3. at a tick after a period in which no command went out (the policy is late, or nobody is acting), or while
+   the e-stop is set or the sensors are stale, sends the last safe command again — a late policy holds, it never
+   leaves the servos without a goal;
+4. publishes the tick's frame to whoever waits for it (:meth:`ControlLoop.next_frame`).
+
+It records jitter, sensor age, command lead (how long before the tick's sensor read the command went out) and
+deadline misses in :class:`~wildwalk.realtime.stats.LoopStats`. A deadline miss is a command that arrived after the
+tick it was meant for (counted when it arrives): the consumer got frame k and its command for tick k+1 came after
+tick k+1 had already held.
 """
 
 from __future__ import annotations
@@ -73,7 +83,8 @@ class ControlLoop:
         self.stale_after_s = stale_after_s
         self.stats = stats or LoopStats(period)
         self._cond = threading.Condition()
-        self._pending: tuple[np.ndarray, float] | None = None
+        self._send_lock = threading.Lock()  # the safety layer and the wire, shared by the consumer and the tick
+        self._sent_at: float | None = None  # when a command last went out in the current period (None: none yet)
         self._frame: SensorFrame | None = None
         self._tick_index = -1  # index of the last completed tick
         self._delivered = -1  # tick index of the last frame handed to the consumer
@@ -86,15 +97,23 @@ class ControlLoop:
 
     # ----- consumer side ----------------------------------------------------------------------------------------
     def submit(self, targets: np.ndarray) -> int:
-        """Queue joint targets for the next tick; returns the index of the last completed tick."""
+        """Send joint targets now, through the safety layer (held while the e-stop is set or the sensors are stale;
+        not sent while a scripted motion owns the joints). Returns the index of the last completed tick: the next
+        tick's frame is the first read after the command went out, the one that answers it."""
         now = time.monotonic()
         with self._cond:
             late = self._tick_index - self._delivered  # ticks that passed since the consumer got its frame
             if self._delivered >= 0 and late > 0:
                 self.stats.count("deadline_misses")
                 self.stats.count("late_ticks", late)
-            self._pending = (np.array(targets, dtype=np.float64), now)
-            return self._tick_index
+            index, scripted = self._tick_index, self._scripted
+            frame = self._frame
+            stale = self._stale_reason if frame is not None else "no sensor frame yet"
+            orientation = None if frame is None else frame.orientation
+        if not scripted:
+            hold = "estop" if self.estop.is_set() else ("stale_sensors" if stale else None)
+            self._send_safe(np.array(targets, dtype=np.float64), orientation, hold, now)
+        return index
 
     def next_frame(self, after: int, timeout_s: float) -> SensorFrame:
         """Block until a tick later than ``after`` has completed; return its frame."""
@@ -134,8 +153,8 @@ class ControlLoop:
         nothing is sent. Leaving it re-anchors the hold pose at ``hold_pose`` (the measured joints)."""
         with self._cond:
             if not scripted and hold_pose is not None:
-                self.safety.hold_pose(hold_pose)
-            self._pending = None
+                with self._send_lock:
+                    self.safety.hold_pose(hold_pose)
             self._scripted = scripted
 
     def stop(self) -> None:
@@ -176,20 +195,13 @@ class ControlLoop:
         if stale:
             stats.count("stale_ticks")
         with self._cond:
-            pending, self._pending = self._pending, None
+            sent_at, self._sent_at = self._sent_at, None
             scripted = self._scripted
-        requested = None
-        if pending is not None:
-            requested = pending[0]
-            stats.record("command_lead", max(0.0, tick.due - pending[1]))
+        if sent_at is not None:
+            stats.record("command_lead", max(0.0, tick.due - sent_at))
         hold = "estop" if self.estop.is_set() else ("stale_sensors" if stale else None)
-        orientation = None if reading is None else reading.orientation
-        if not scripted:
-            command = self.safety.filter(requested, orientation, hold)
-            self._send(command.targets)
-            self.last_command = command
-            if command.held:
-                stats.count(f"hold_{command.held}")
+        if not scripted and (hold or sent_at is None):  # nothing went out this period, or it must not stand
+            self._send_safe(None, None if reading is None else reading.orientation, hold, None)
         frame = self._make_frame(reading, now, stale is not None)
         stats.record("tick_work", time.monotonic() - tick.woke)
         with self._cond:
@@ -197,6 +209,20 @@ class ControlLoop:
                 self._frame = frame
             self._tick_index = tick.index
             self._cond.notify_all()
+
+    def _send_safe(self, requested: np.ndarray | None, orientation: np.ndarray | None, hold: str | None,
+                   sent_at: float | None) -> None:
+        """One command through the safety layer onto the wire; ``sent_at`` (a consumer's command) marks the period
+        as answered, a tick's own hold (None) does not."""
+        with self._send_lock:
+            command = self.safety.filter(requested, orientation, hold)
+            self._send(command.targets)
+            self.last_command = command
+        if command.held:
+            self.stats.count(f"hold_{command.held}")
+        if sent_at is not None:
+            with self._cond:
+                self._sent_at = sent_at
 
     def _make_frame(self, reading: SensorReading | None, now: float, stale: bool) -> SensorFrame | None:
         if reading is None:

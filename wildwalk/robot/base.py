@@ -62,7 +62,10 @@ class Robot(Protocol):
     """A simulated or real OP3 as the task sees it.
 
     A control period is ``control_dt`` seconds (0.05 s, 20 Hz). ``act`` sends joint position targets and returns
-    the sensor frame at the next tick: the simulator advances its physics, the real robot waits on its clock.
+    the sensor frame at the next tick: the simulator advances its physics, the real robot waits on its clock. That
+    frame is read *after* the targets went out, so it shows them acting (for the period less the command latency):
+    an (observation, action) pair means the same on every robot, and a policy trained on one sees the timing it
+    learned on another. (The ROS driver once sent them only at the following tick: one period later than here.)
     ``image_size`` is the side of the square camera frames it delivers (the vision agent's observation follows it).
     """
 

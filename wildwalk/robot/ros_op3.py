@@ -8,15 +8,21 @@ What goes where (names in :mod:`wildwalk.robot.op3_ros_api`):
   orientation is the shared :class:`~wildwalk.robot.imu_filter.MahonyFilter` run on every IMU message — the same
   code that the simulator runs — because the OpenCR reports no yaw and the task's heading needs the gyro;
 - out: joint goals on ``/robotis/set_joint_states`` with every joint in the ``none`` module (the low-latency
-  path, written straight to the servos), at every tick of a 20 Hz :class:`~wildwalk.realtime.loop.ControlLoop`
-  and only through the :class:`~wildwalk.robot.safety.SafetyLayer`;
+  path, written straight to the servos), sent as soon as the policy answers and again at a tick of the 20 Hz
+  :class:`~wildwalk.realtime.loop.ControlLoop` that got none (a hold), always through the
+  :class:`~wildwalk.robot.safety.SafetyLayer`;
 - get-ups and walk-ready: :meth:`RosOP3.stand_up` switches the joints to ``action_module``, plays the page on
   ``/robotis/action/page_num``, waits on ``/robotis/action/is_running`` and switches back to ``none``.
 
-``act`` is synchronous like the simulator's: it hands the targets to the control loop and returns the frame of
-the next tick, so :class:`~wildwalk.task.env.OP3CourtEnv` runs on it unchanged. What the real-time loop adds — a
-late policy holds, stale sensors hold and freeze the frame's clock (the task then stops the episode), an e-stop
-holds — happens underneath, whether or not the caller keeps up.
+``act`` is synchronous like the simulator's and keeps its timing: it sends the targets at once and returns the frame
+of the next tick, the first sensor read after they went out — as :meth:`SimOP3.act
+<wildwalk.robot.sim_op3.SimOP3.act>` applies its targets (after the modelled latency) and returns the frame at the
+end of the period. So an (observation, action) pair logged on hardware means what it means in the simulator the
+policy trained in: the frame after an action shows that action. (Queuing the targets for the next tick instead, as
+this driver once did, sends them just after that tick's read: every frame then answers the command before, one
+control period more delay than in simulation.) :class:`~wildwalk.task.env.OP3CourtEnv` runs on it unchanged. What
+the real-time loop adds — a late policy holds, stale sensors hold and freeze the frame's clock (the task then stops
+the episode), an e-stop holds — happens underneath, whether or not the caller keeps up.
 """
 
 from __future__ import annotations
@@ -188,7 +194,8 @@ class RosOP3:
         return self.loop.latest(self.config.tick_timeout_s)
 
     def act(self, joint_targets: np.ndarray) -> SensorFrame:
-        """Hand (20,) targets to the control loop for its next tick; return that tick's frame."""
+        """Send (20,) targets now (through the safety layer); return the next tick's frame, the first read after
+        they went out (the simulator's contract: the frame after a command shows it acting)."""
         q = np.asarray(joint_targets, dtype=np.float64)
         if q.shape != (NUM_JOINTS,):
             raise ValueError(f"joint targets must have shape ({NUM_JOINTS},), got {q.shape}")

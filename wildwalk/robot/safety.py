@@ -22,7 +22,8 @@ have produced, so sim and real see the same task behaviour:
   action module).
 
 The layer is pure bookkeeping (no threads, no clock): :class:`wildwalk.realtime.loop.ControlLoop` calls
-:meth:`SafetyLayer.filter` once per tick.
+:meth:`SafetyLayer.filter` for every command it sends (the policy's, as it arrives, and a tick's hold), one at a
+time.
 """
 
 from __future__ import annotations

@@ -112,6 +112,20 @@ class SimConfig:
     def substeps(self) -> int:
         return round(CONTROL_DT / self.timestep)
 
+    def uncalibrated(self) -> SimConfig:
+        """This config without a robot's calibration (:data:`CALIBRATION_FIELDS` at their defaults): the context's
+        robot as the model and the context's RobotVariant describe it. Evaluation in a named context uses it — the
+        context names the robot (robot3 brings its own wear), while a calibration describes the simulator a run
+        trains in; both together would wear robot3 twice."""
+        fields = self.__dataclass_fields__
+        return dataclasses.replace(self, **{name: fields[name].default for name in CALIBRATION_FIELDS})
+
+
+# What ``wildwalk calibrate`` fits into a SimConfig besides the latency: one robot's calibration, on top of the
+# context. The latency is not among them: no context sets one, so it stays a setting of the simulated link.
+CALIBRATION_FIELDS = ("kp_scale", "damping_scale", "frictionloss_scale", "armature_scale", "foot_friction_scale",
+                      "joint_offsets")
+
 
 def apply_calibration(model: mujoco.MjModel, foot_geoms: np.ndarray, config: SimConfig) -> None:
     """Scale a compiled court model's servos, joints and feet by ``config``'s calibration (in place)."""
