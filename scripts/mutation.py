@@ -22,9 +22,11 @@ import datetime
 import os
 import re
 import shutil
+import signal
 import subprocess
 import sys
 import tempfile
+import time
 from pathlib import Path
 
 ROOT = Path(__file__).resolve().parent.parent
@@ -34,17 +36,17 @@ BEGIN, END = "<!-- mutation-scores: begin (written by scripts/mutation.py) -->",
 # module -> its fast tests (seconds per mutant, not minutes).
 MODULES: dict[str, list[str]] = {
     "wildwalk/task/reward.py": ["tests/task/test_task_reward.py", "tests/task/test_task_paid_speed.py"],
-    "wildwalk/task/velocity.py": ["tests/task/test_task_velocity.py", "tests/task/test_task_velocity_gate.py",
-                                  "tests/task/test_task_velocity_guards.py"],
+    "wildwalk/task/velocity.py": ["tests/task/test_task_velocity_guards.py", "tests/task/test_task_velocity_gate.py",
+                                  "tests/task/test_task_velocity.py"],  # fastest first: -x stops at a kill
     "wildwalk/task/termination.py": ["tests/task/test_task_termination.py"],
     "wildwalk/task/actions.py": ["tests/task/test_task_actions.py"],
     "wildwalk/robot/joint_limits.py": ["tests/robot/test_joint_limits.py", "tests/task/test_task_actions.py"],
     "wildwalk/task/standup.py": ["tests/task/test_task_standup.py", "tests/task/test_task_standup_decisions.py"],
-    "wildwalk/agents/dmpo/losses.py": ["tests/agents/test_dmpo_losses.py"],
+    "wildwalk/agents/dmpo/losses.py": ["tests/agents/test_dmpo_losses_edges.py", "tests/agents/test_dmpo_losses.py"],
     "wildwalk/replay/buffer.py": ["tests/replay/test_replay_buffer.py", "tests/replay/test_replay_buffer_capacity.py"],
     "wildwalk/replay/rate_limiter.py": ["tests/replay/test_rate_limiter.py"],
-    "wildwalk/distributed/validation.py": ["tests/distributed/test_attack_gateway.py"],
-    "wildwalk/robot/safety.py": ["tests/ros/test_safety_layer.py"],
+    "wildwalk/distributed/validation.py": ["tests/distributed/test_episode_validation.py"],
+    "wildwalk/robot/safety.py": ["tests/ros/test_safety_layer.py", "tests/robot/test_safety_layer_limits.py"],
 }
 
 STATUSES = ("killed", "survived", "timeout", "suspicious", "skipped")
@@ -61,19 +63,77 @@ def copy_repo(dest: Path) -> None:
             shutil.copy2(src, dest / name)
 
 
-def measure(module: str, tests: list[str], nice: int) -> dict:
+def _run_until_stalled(cmd: list[str], cwd: Path, env: dict, stall_s: float, poll_s: float = 5.0) -> bool:
+    """Run ``cmd``; True when it exits, False when neither its output nor mutmut's cache changed for ``stall_s``
+    seconds, or when it printed a traceback (mutmut's worker died and the run waits for it forever); then its whole
+    process group has been killed."""
+    log, cache = cwd / "mutmut.log", cwd / ".mutmut-cache"
+    start = log.stat().st_size if log.exists() else 0
+    with open(log, "ab") as out:
+        proc = subprocess.Popen(cmd, cwd=cwd, env=env, stdout=out, stderr=subprocess.STDOUT, start_new_session=True)
+    last, seen = time.monotonic(), None
+    try:
+        while proc.poll() is None:
+            time.sleep(poll_s)
+            stamp = tuple(p.stat().st_mtime_ns if p.exists() else 0 for p in (log, cache)) + (log.stat().st_size,)
+            if stamp != seen:
+                seen, last = stamp, time.monotonic()
+                with open(log, "rb") as f:
+                    f.seek(start)
+                    if b"Traceback (most recent call last)" in f.read():
+                        return False
+            elif time.monotonic() - last > stall_s:
+                return False
+        return True
+    finally:  # stalled, or this script interrupted: its own session would outlive it otherwise
+        for sig in (signal.SIGTERM, signal.SIGKILL):
+            if proc.poll() is not None:
+                break
+            try:
+                os.killpg(proc.pid, sig)
+                proc.wait(timeout=30)
+            except (ProcessLookupError, subprocess.TimeoutExpired):
+                continue
+
+
+def measure(module: str, tests: list[str], nice: int, stall_s: float = 600.0, restarts: int = 3) -> dict:
     """Run mutmut on ``module`` in a fresh copy; return counts per status and the survivors' diffs."""
     work = Path(tempfile.mkdtemp(prefix="wildwalk-mutation-"))
     try:
         copy_repo(work)
-        env = dict(os.environ, PYTHONPATH=str(work), PYTHONDONTWRITEBYTECODE="1")
+        env = dict(os.environ, PYTHONPATH=str(work), PYTHONDONTWRITEBYTECODE="1",
+                   # JAX's compilation cache, shared by the mutants' runs: a mutant recompiles only what it changed
+                   # (the key is the computation itself), which halves the CPU time of a JAX module's tests.
+                   JAX_COMPILATION_CACHE_DIR=str(work / ".jax-cache"), JAX_PERSISTENT_CACHE_MIN_COMPILE_TIME_SECS="0",
+                   JAX_PERSISTENT_CACHE_MIN_ENTRY_SIZE_BYTES="-1")
         # mutmut 2 counts only exit status 1 as a kill; a mutant that breaks the import (pytest's 2) is killed too.
         pytest = f"{sys.executable} -m pytest -x -q -p no:cacheprovider -o addopts= " + " ".join(tests)
-        runner = f"sh -c '{pytest} || exit 1'"
+        # A mutant that makes the tests hang: mutmut's own time limit (10 × its baseline) kills only the shell it
+        # started, and then waits for the hung pytest forever (it holds the output pipe). ``timeout`` kills pytest
+        # itself at a limit of the same size, measured here on the unmutated copy; exit 124 → 1, a kill.
+        start = time.monotonic()
+        subprocess.run(["nice", "-n", str(nice), *pytest.split()], cwd=work, env=env, stdout=subprocess.DEVNULL,
+                       stderr=subprocess.DEVNULL, check=False)
+        limit = 10 * (time.monotonic() - start) + 60
+        runner = f"sh -c 'timeout -k 10 {limit:.0f} {pytest} || exit 1'"
         mutmut = [sys.executable, "-m", "mutmut"]
-        subprocess.run(["nice", "-n", str(nice), *mutmut, "run", "--paths-to-mutate", module, "--runner", runner,
-                        "--tests-dir", "tests", "--no-progress", "--simple-output"], cwd=work, env=env,
-                       stdout=subprocess.DEVNULL, check=False)
+        run = ["nice", "-n", str(nice), *mutmut, "run", "--paths-to-mutate", module, "--runner", runner,
+               "--tests-dir", "tests", "--no-progress", "--simple-output"]
+        for attempt in range(1 + restarts):
+            if _run_until_stalled(run, work, env, stall_s):
+                break
+            if attempt == restarts:
+                print(f"{module}: mutmut stalled {restarts + 1} times; the counts below are partial",
+                      file=sys.stderr, flush=True)
+                break
+            # mutmut 2.5.1's worker process sometimes dies ("Attribute Mutant.line is required": its cache read
+            # racing a write; seen each time ``mutmut results`` was run in the copy during a run, so watch the
+            # cache's mtime instead) and the run then waits forever: kill it, put the module back as it was (it
+            # may have been left mutated) and resume from mutmut's cache.
+            shutil.copy2(ROOT / module, work / module)
+            print(f"{module}: mutmut stalled (a traceback, or no progress for {stall_s:.0f} s), restarted "
+                  f"({attempt + 1} of {restarts})",
+                  file=sys.stderr, flush=True)
         counts, survivors = {}, []
         for status in STATUSES:
             out = subprocess.run([*mutmut, "result-ids", status], cwd=work, env=env, capture_output=True, text=True)
@@ -145,8 +205,12 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     p.add_argument("modules", nargs="*", help="modules to measure (default: all)")
     p.add_argument("--nice", type=int, default=15, help="niceness of the mutmut runs (default 15)")
+    p.add_argument("--stall-minutes", type=float, default=10.0,
+                   help="restart mutmut (resuming from its cache) when it makes no progress this long (default 10)")
     p.add_argument("--rescore", action="store_true", help="only recompute the table's scores from its counts")
     args = p.parse_args(argv)
+    # SIGTERM (kill, a CI time limit) unwinds like Ctrl-C: mutmut's process group is killed and the copy removed.
+    signal.signal(signal.SIGTERM, lambda signum, frame: sys.exit(128 + signum))
     if args.rescore:
         rescore_doc()
         return 0
@@ -155,7 +219,7 @@ def main(argv: list[str] | None = None) -> int:
         p.error(f"not a measured module: {', '.join(unknown)} (known: {', '.join(MODULES)})")
     results = {}
     for module in args.modules or list(MODULES):
-        r = measure(module, MODULES[module], args.nice)
+        r = measure(module, MODULES[module], args.nice, stall_s=60.0 * args.stall_minutes)
         results[module] = r
         s = score(r["counts"])
         print(f"{module}: {'n/a' if s is None else f'{100 * s:.1f} %'} {r['counts']}", flush=True)

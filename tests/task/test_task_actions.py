@@ -122,3 +122,26 @@ def test_the_default_reach_is_the_whole_safe_range_and_a_bad_reach_is_refused():
     from wildwalk.errors import ConfigError
     with pytest.raises(ConfigError, match="action_max_offset"):
         TaskConfig(action_max_offset=-0.1)
+
+
+def test_the_walk_ready_pose_inverts_to_the_neutral_action_on_joints_whose_centre_is_a_range_end():
+    """Scripted motions are played as actions through ``inverse`` (``velocity_eval``, the velocity-gate test), and
+    the OP3 has two joints whose walk-ready value is a range end: head tilt at its upper end (0), right shoulder
+    roll at its lower end (−0.8). Walk-ready, and any target beyond such an end (clipped onto it), must invert to
+    the neutral action 0 on every joint — the action a = 0 ↦ centre — not to some other action that happens to
+    command the same target. Mutation killed: the ``up`` fallback for a joint with no range above its centre
+    0.0 → 1.0 (head tilt would be scripted at +1)."""
+    names = list(JOINT_NAMES)
+    tilt, roll = names.index("head_tilt"), names.index("r_sho_roll")
+    assert WALK_READY[tilt] == JOINT_UPPER[tilt] and WALK_READY[roll] == JOINT_LOWER[roll]  # the case under test
+    s = ActionScaler(JOINT_LOWER, JOINT_UPPER, WALK_READY)
+    np.testing.assert_array_equal(s.inverse(WALK_READY), np.zeros(20))
+    beyond = WALK_READY.copy()
+    beyond[tilt] += 0.3  # past head tilt's upper end
+    beyond[roll] -= 0.3  # past shoulder roll's lower end
+    np.testing.assert_array_equal(s.inverse(beyond), np.zeros(20))
+    # the other way on the same joints is the full range: −1 tilts the head fully down, +1 lifts the arm fully
+    down, up = WALK_READY.copy(), WALK_READY.copy()
+    down[tilt], up[roll] = JOINT_LOWER[tilt], JOINT_UPPER[roll]
+    assert s.inverse(down)[tilt] == pytest.approx(-1.0) and s.inverse(up)[roll] == pytest.approx(1.0)
+    np.testing.assert_allclose(s(s.inverse(beyond)), WALK_READY)

@@ -3,7 +3,8 @@ estimate asked for before ``reset`` starts from that frame instead of reading un
 
 Mutations these fail on (``make mutation``): the body check's ``or`` → ``and`` (a model missing only the torso, or
 only a foot, would then be measured from body −1: the world, silently); the first frame's "no previous points"
-branch skipped (``_prev_points`` initialised to anything but None).
+branch skipped (``_prev_points`` initialised to anything but None); ``reset`` leaving the last episode's velocity
+published, or a velocity that is not a 3-vector.
 """
 
 from __future__ import annotations
@@ -68,3 +69,25 @@ def test_the_interval_a_velocity_is_measured_over(gap, expected_dt):
     displacement = after[contact] - before[contact]
     assert np.linalg.norm(displacement) > 1e-3
     np.testing.assert_allclose(velocity, -displacement / expected_dt, rtol=1e-9)
+
+
+def test_the_published_estimate_is_a_zero_3_vector_after_reset_not_the_last_episodes_velocity():
+    """``velocity`` is the estimate a caller reads between updates; ``reset`` starts a new episode, about which no
+    motion is known yet, so the estimate read right after it is zero — three components, heading frame — and not
+    the previous episode's last velocity. Mutations killed: ``reset`` setting ``np.zeros(4)`` or ``None``."""
+    stand = np.array(WALK_READY)
+    moved = stand.copy()
+    moved[[12, 18]] += [0.05, -0.05]  # both ankles pitch: the soles move under the torso
+    upright = dict(accel=np.array([0.0, 0.0, 9.81]), gyro=np.zeros(3), orientation=np.array([1.0, 0.0, 0.0, 0.0]),
+                   image=None)
+    estimator = VelocityEstimator(0.05)
+    np.testing.assert_array_equal(estimator.velocity, np.zeros(3))  # constructed: nothing measured yet
+    estimator.reset(SensorFrame(time=0.0, joint_pos=stand, **upright))
+    moving = estimator.update(SensorFrame(time=0.05, joint_pos=moved, **upright), 0.0)
+    assert np.linalg.norm(moving) > 0.02  # the last episode ended moving
+    estimator.reset(SensorFrame(time=7.0, joint_pos=moved, **upright))
+    assert isinstance(estimator.velocity, np.ndarray) and estimator.velocity.shape == (3,)
+    np.testing.assert_array_equal(estimator.velocity, np.zeros(3))
+    # and the first step of the new episode is measured from the reset frame: standing still reads zero
+    np.testing.assert_allclose(estimator.update(SensorFrame(time=7.05, joint_pos=moved, **upright), 0.0), np.zeros(3),
+                               atol=1e-12)
