@@ -46,3 +46,28 @@ def test_a_named_context_is_that_robot_and_the_default_is_the_runs_calibrated_si
     np.testing.assert_allclose(offsets, OFFSETS)
     assert calibrated.sim.uncalibrated() == SimConfig()  # every calibration field back at its default
     assert calibrated.sim.uncalibrated().latency_s == pytest.approx(calibrated.sim.latency_s)
+
+
+def test_show_of_a_calibrated_run_draws_the_named_contexts_robot(tmp_path):
+    """``wildwalk show --run-dir RUN --context robot3`` walks robot3 as the context describes it, not the run's
+    calibration on top (the rule of ``wildwalk eval``). (Catches show building its court from the run's sim
+    settings unchanged.)"""
+    import argparse
+    import json
+    import shutil
+
+    from wildwalk.commands.show import _walk
+    from wildwalk.pretrained import source
+
+    run = tmp_path / "calibrated-run"
+    shutil.copytree(source("blind-walk"), run)
+    config = json.loads((run / "config.json").read_text())
+    config["sim"].update(kp_scale=0.8, frictionloss_scale=1.5)
+    (run / "config.json").write_text(json.dumps(config))
+    args = argparse.Namespace(run_dir=run, pretrained=None, context="robot3", location="lab", seed=0, seconds=0.1)
+    _, env, _ = _walk(args)
+    kp, friction = env.unwrapped.robot.model.actuator_gainprm[:, 0].copy(), env.unwrapped.robot.model.dof_frictionloss.copy()
+    env.close()
+    want_kp, want_friction, _ = _reference(context="robot3")
+    np.testing.assert_allclose(kp, want_kp)
+    np.testing.assert_allclose(friction, want_friction)
