@@ -9,7 +9,6 @@ and its true path is drawn on the court (for a film of it, ``wildwalk video``).
 from __future__ import annotations
 
 import argparse
-import dataclasses
 import math
 
 import numpy as np
@@ -97,6 +96,7 @@ def _walk(args: argparse.Namespace):
     from wildwalk.builders import build_env, load_policy
     from wildwalk.commands.policy_source import resolve_policy_source
     from wildwalk.errors import WildwalkError
+    from wildwalk.eval.contexts import as_named_robot
     from wildwalk.eval.evaluate import load_run_config
 
     run_dir = resolve_policy_source(args)
@@ -104,8 +104,7 @@ def _walk(args: argparse.Namespace):
     if config.train.env != "op3-court":
         raise WildwalkError(f"show needs a run in the simulated OP3 court, not {config.train.env}")
     config = config.replace("train", location=args.location, context=args.context)
-    if config.sim is not None:  # a named context is the robot shown: its own wear, not the run's calibration on top
-        config = dataclasses.replace(config, sim=config.sim.uncalibrated())
+    config = as_named_robot(config)  # the context's robot, not the run's calibration on top
     env = build_env(config, seed=args.seed)
     policy, counters, _ = load_policy(run_dir, config, env)
     obs, info = env.reset(seed=args.seed)

@@ -109,6 +109,15 @@ def court_geometry(config, context: EvalContext) -> dict[str, Any]:
             "removed_wall": wall if context.removed_wall else None}
 
 
+def as_named_robot(config: RunConfig) -> RunConfig:
+    """The config for a run shown or evaluated on a *named* context's robot. The context names the robot (robot3:
+    the worn robot, its own wear); a run's calibration (``wildwalk calibrate``'s kp_scale ... joint_offsets)
+    describes the simulator it trains in, so applying both would wear robot3 twice: the calibration is dropped."""
+    if config.sim is None:
+        return config
+    return dataclasses.replace(config, sim=config.sim.uncalibrated())
+
+
 def eval_setup(config: RunConfig, name: str | None, side: str = "right"
                ) -> tuple[RunConfig, EvalContext, tuple[float, float, float] | None]:
     """How to build the OP3 court's env for evaluation context ``name`` (None: the run's training context): the
@@ -117,12 +126,8 @@ def eval_setup(config: RunConfig, name: str | None, side: str = "right"
     other contexts)."""
     context = get_eval_context(name or run_context(config))
     config = evaluation_config(config)
-    if name is not None and config.sim is not None:
-        # A named context names the robot evaluated on (robot3: the worn robot, its own wear); a run's calibration
-        # (``wildwalk calibrate``'s kp_scale ... joint_offsets) describes the simulator it trains in, so applying both
-        # would wear robot3 twice. Without a name: the run's own training simulator, calibration included, as the
-        # learner's evaluator runs it.
-        config = dataclasses.replace(config, sim=config.sim.uncalibrated())
+    if name is not None:  # without a name: the run's own training simulator, calibration included
+        config = as_named_robot(config)
     start = None
     if context.wall_reaction:
         start = wall_reaction_start(_extra_wall_layout(config), side)
