@@ -25,6 +25,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "serve": ("wildwalk.commands.serve", "learner, replay and the robot gateway on one host (robots connect with actor)"),
     "actor": ("wildwalk.commands.actor", "one robot (sim or ROS OP3) feeding a `wildwalk serve` learner over TLS"),
     "health": ("wildwalk.commands.health", "per robot and joint: servo tracking, delay, dead band; flags worn joints"),
+    "probe": ("wildwalk.commands.probe", "small noise episodes about walk-ready from a robot, for health and calibrate"),
     "calibrate": ("wildwalk.commands.calibrate", "fit the simulator to one robot from its episodes (mujoco.sysid)"),
     "bench": ("wildwalk.commands.bench", "performance figures: simulation, rendering, learner, inference, replay, gateway"),
 }

@@ -10,15 +10,13 @@ The robot is a simulated one of a context (teleport resets), or any :class:`~wil
 — the ROS driver in front of a real OP3 or ``wildwalk emulate-op3 --context robot3`` (reset-free, the real
 robot's way) — so the same probe checks a calibration through the real-robot path::
 
-    python -m wildwalk.health.probe --run-dir RUN --context robot3 --name robot3-sim   # SimOP3 of robot3
-    python -m wildwalk.health.probe --run-dir RUN --ros --name robot3-ros              # RosOP3, ROS_MASTER_URI's
+    wildwalk probe --run-dir RUN --context robot3 --name robot3-sim   # SimOP3 of robot3
+    wildwalk probe --run-dir RUN --ros --name robot3-ros              # RosOP3, ROS_MASTER_URI's
 """
 
 from __future__ import annotations
 
-import argparse
-import time
-from collections.abc import Iterator
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import Any
 
@@ -68,45 +66,33 @@ def probe_episodes(context: str = "nominal", episodes: int = 4, steps: int = 300
         env.close()
 
 
-def main(argv: list[str] | None = None) -> int:
-    p = argparse.ArgumentParser(prog="python -m wildwalk.health.probe",
-                                description="probe episodes into RUN/episodes, for wildwalk health / calibrate")
-    p.add_argument("--run-dir", type=Path, required=True)
-    p.add_argument("--name", default=None, help="the robot's name in the episodes (default: the context's; op3)")
-    p.add_argument("--context", default="robot3", help="the simulated robot's context (without --ros)")
-    p.add_argument("--ros", action="store_true", help="probe the OP3 at ROS_MASTER_URI through RosOP3")
-    p.add_argument("--stale-after", type=float, default=0.5,
-                   help="with --ros: seconds before sensors count as stale (0.5: tolerant of a loaded machine)")
-    p.add_argument("--episodes", type=int, default=4)
-    p.add_argument("--steps", type=int, default=300)
-    p.add_argument("--seed", type=int, default=0)
-    args = p.parse_args(argv)
+def probe_into_run(run_dir: Path, context: str = "robot3", episodes: int = 4, steps: int = 300, seed: int = 0,
+                   name: str | None = None, ros: bool = False, stale_after_s: float = 0.5,
+                   on_episode: Callable[[int, Episode], None] | None = None) -> dict[str, Any]:
+    """Write probe episodes into ``run_dir/episodes`` (as ``wildwalk health`` / ``calibrate`` read them), calling
+    ``on_episode(i, episode)`` once each is on disk: from a simulated robot of ``context``, or with ``ros`` from the
+    OP3 at ``ROS_MASTER_URI`` through :class:`~wildwalk.robot.ros_op3.RosOP3` (real or ``wildwalk emulate-op3``),
+    which first stands 2 s at walk-ready so that its orientation filter settles. Returns the ROS control loop's
+    timing summary (empty for a simulated robot); the driver is closed at the end."""
     from wildwalk.replay import EpisodeStore
 
-    store = EpisodeStore(args.run_dir / "episodes")
+    store = EpisodeStore(Path(run_dir) / "episodes")
     driver = None
-    if args.ros:
+    if ros:
         from wildwalk.robot.joint_limits import WALK_READY
         from wildwalk.robot.ros_op3 import RosOP3, RosOP3Config
 
-        driver = RosOP3(RosOP3Config(camera=False, connect_timeout_s=60, stale_after_s=args.stale_after))
-        for _ in range(40):  # 2 s standing: the orientation filter settles
-            driver.act(WALK_READY)
+        driver = RosOP3(RosOP3Config(camera=False, connect_timeout_s=60, stale_after_s=stale_after_s))
     try:
-        start = time.monotonic()
-        for i, episode in enumerate(probe_episodes(args.context, args.episodes, args.steps, args.seed,
-                                                   args.name or ("op3" if args.ros else None),
-                                                   driver=driver)):
-            store.write(episode)
-            print(f"episode {i}: {len(episode.actions)} steps, terminated={episode.info.get('terminated')}, "
-                  f"invalid={episode.info.get('invalid')} ({time.monotonic() - start:.0f} s)", flush=True)
         if driver is not None:
-            print("loop", driver.stats.summary(), flush=True)
+            for _ in range(40):  # 2 s at 20 Hz
+                driver.act(WALK_READY)
+        for i, episode in enumerate(probe_episodes(context, episodes, steps, seed,
+                                                   name or ("op3" if ros else None), driver=driver)):
+            store.write(episode)
+            if on_episode is not None:
+                on_episode(i, episode)
+        return dict(driver.stats.summary()) if driver is not None else {}
     finally:
         if driver is not None:
             driver.close()
-    return 0
-
-
-if __name__ == "__main__":
-    raise SystemExit(main())
