@@ -42,7 +42,8 @@ MODULES: dict[str, list[str]] = {
     "wildwalk/task/actions.py": ["tests/task/test_task_actions.py"],
     "wildwalk/robot/joint_limits.py": ["tests/robot/test_joint_limits.py", "tests/task/test_task_actions.py"],
     "wildwalk/task/standup.py": ["tests/task/test_task_standup.py", "tests/task/test_task_standup_decisions.py"],
-    "wildwalk/agents/dmpo/losses.py": ["tests/agents/test_dmpo_losses_edges.py", "tests/agents/test_dmpo_losses.py"],
+    "wildwalk/agents/dmpo/losses.py": ["tests/agents/test_dmpo_losses_edges.py", "tests/agents/test_dmpo_losses.py",
+                                       "tests/agents/test_dmpo_mstep_std_fit.py"],  # its slowest test last
     "wildwalk/replay/buffer.py": ["tests/replay/test_replay_buffer.py", "tests/replay/test_replay_buffer_capacity.py"],
     "wildwalk/replay/rate_limiter.py": ["tests/replay/test_rate_limiter.py"],
     "wildwalk/distributed/validation.py": ["tests/distributed/test_episode_validation.py"],

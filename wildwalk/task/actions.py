@@ -51,8 +51,10 @@ class ActionScaler:
     def inverse(self, targets: np.ndarray) -> np.ndarray:
         """The action that commands ``targets`` (clipped into range): for scripted motions and tests."""
         q = np.clip(np.asarray(targets, dtype=np.float64), self.lower, self.upper)
-        up = np.where(self.upper > self.center, (q - self.center) / np.maximum(self.upper - self.center, 1e-12), 0.0)
-        down = np.where(self.center > self.lower, (q - self.center) / np.maximum(self.center - self.lower, 1e-12), 0.0)
+        dq = q - self.center
+        # Each half divided only where it has a range (a centre on a range end leaves that half empty: 0 there).
+        up = np.divide(dq, self.upper - self.center, out=np.zeros_like(dq), where=self.upper > self.center)
+        down = np.divide(dq, self.center - self.lower, out=np.zeros_like(dq), where=self.center > self.lower)
         return np.where(q >= self.center, up, down)
 
 
