@@ -210,6 +210,29 @@ def test_several_steps_in_one_call_are_the_same_updates_as_one_by_one():
     assert np.isfinite(metrics["critic_loss"]) and metrics["skipped_updates"] == 0
 
 
+def test_an_image_learner_on_cpu_steps_its_chunks_one_call_at_a_time_with_the_scans_results():
+    """On CPU an image learner does not scan (convolutions in a loop run ~10× slower there): its ``step_many`` runs
+    the single-step call per batch, and must give what the scan gives — the same state afterwards and the same
+    averaged metrics (``skipped_updates`` the last value)."""
+    from wildwalk.agents.dmpo.learner import jitted_sgd_steps, stack_batches, _as_jax_batch
+
+    space = vision_space()
+    cfg = SMALL.replace(target_policy_update_period=2, target_critic_update_period=3)
+    batches = [make_batch(space, seed=s) for s in range(4)]
+    looped = DMPOAgent(cfg, space, ACTIONS, seed=5)
+    assert jax.default_backend() != "cpu" or not looped.learner._scan
+    metrics = looped.learner.step_many(batches)
+    scanned = DMPOAgent(cfg, space, ACTIONS, seed=5)
+    state, scan_metrics = jitted_sgd_steps(scanned.learner.networks, cfg)(
+        scanned.learner.state, _as_jax_batch(stack_batches(batches)))
+    assert looped.learner.sgd_steps == int(state.steps) == 4
+    for a, b in zip(jax.tree.leaves(state), jax.tree.leaves(looped.learner.state)):
+        np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=2e-5, atol=1e-6)
+    assert metrics.keys() == scan_metrics.keys()
+    for k, v in scan_metrics.items():
+        np.testing.assert_allclose(metrics[k], float(v), rtol=1e-4, atol=1e-6, err_msg=k)
+
+
 def test_critic_layer_norm_normalises_every_hidden_layer():
     """With ``critic_layer_norm`` every hidden layer of the critic has a LayerNorm (one per layer), without it only
     the first; the policy is the same either way."""

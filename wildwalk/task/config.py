@@ -33,6 +33,11 @@ class TaskConfig:
     # --- observation (the paper's Table 1) ---
     history_length: int = 5  # 5-step histories
     heading_window_s: float = 0.5  # heading change over the last 500 ms
+    # A gait clock: > 0 appends (sin, cos) of 2π·t/period (t: time since the episode began, counted in control
+    # steps) to the proprio observation. Not in the paper's Table 1 (0 = off, the paper's 262 numbers). A phase
+    # input lets a feed-forward policy express a periodic stepping pattern directly instead of having to find a
+    # limit cycle through its own feedback; it is internal time, not a sensor, so it runs unchanged on hardware.
+    clock_period_s: float = 0.0
 
     # --- reward ---
     w_velocity: float = 1.5  # per m/s of estimated forward speed: 0.2 m/s walk → 0.30 per step
@@ -109,7 +114,7 @@ class TaskConfig:
                      "turn_abort_inclination", "action_max_offset"):
             positive(name)
         for name in ("w_velocity", "w_upright", "w_turning", "fall_penalty", "inter_episode_pause_s",
-                     "battery_change_s"):
+                     "battery_change_s", "clock_period_s"):
             non_negative(name)
         if not (isinstance(self.max_inclination, int | float) and 0 < self.max_inclination < math.pi / 2):
             raise ConfigError("max_inclination", self.max_inclination, "radians in (0, π/2)")

@@ -20,7 +20,8 @@ Observation (``gymnasium.spaces.Dict``):
 key        shape             dtype    contents
 =========  ================  =======  =====================================================================
 proprio    (262,)            float32  Table 1: 5-step histories + 500 ms heading change
-                                      (layout: :data:`wildwalk.task.history.PROPRIO_LAYOUT`)
+                                      (layout: :data:`wildwalk.task.history.PROPRIO_LAYOUT`); (264,) with
+                                      ``clock_period_s`` > 0: + (sin, cos) of the gait clock's phase
 pixels     (2, 64, 64, 3)    uint8    the two most recent egocentric RGB frames, oldest first (vision only)
 pose       (7,)              float32  PRIVILEGED true torso position (x, y, z in m, court centre at the
                                       origin) and orientation quaternion (w, x, y, z) (pose only)
@@ -64,7 +65,7 @@ from wildwalk.task.attitude import gravity_in_body, inclination, rotation_matrix
 from wildwalk.task.clock import ExperimentClock
 from wildwalk.task.config import AGENTS, TaskConfig
 from wildwalk.task.heading import HeadingEstimator, heading_change_features
-from wildwalk.task.history import ProprioHistory, proprio_size
+from wildwalk.task.history import ProprioHistory, clock_features, proprio_size
 from wildwalk.task.relabel import EXTRA_KEY as REWARD_INPUTS_KEY, reward_inputs
 from wildwalk.task.standup import StandUpController, StandUpReport
 from wildwalk.task.turn import TurnController, TurnReport
@@ -127,7 +128,8 @@ class OP3CourtEnv(gymnasium.Env):
         self._sim = robot if isinstance(robot, SimulatorHooks) else None  # PRIVILEGED path, None on hardware
 
         obs_spaces: dict[str, spaces.Space] = {
-            "proprio": spaces.Box(-np.inf, np.inf, (proprio_size(config.history_length),), np.float32)
+            "proprio": spaces.Box(-np.inf, np.inf, (proprio_size(config.history_length, config.clock_period_s > 0),),
+                                  np.float32)
         }
         if agent == "vision":
             obs_spaces["pixels"] = spaces.Box(0, 255, (NUM_FRAMES, robot.image_size, robot.image_size, 3), np.uint8)
@@ -308,6 +310,9 @@ class OP3CourtEnv(gymnasium.Env):
 
     def _observation(self, frame: SensorFrame) -> dict[str, np.ndarray]:
         obs = {"proprio": self._history.vector()}
+        if self.config.clock_period_s > 0:
+            clock = clock_features(self._steps, self.robot.control_dt, self.config.clock_period_s)
+            obs["proprio"] = np.concatenate([obs["proprio"], clock])
         if self.agent == "vision":
             obs["pixels"] = np.stack(list(self._pixels))
         if self.agent == "pose":

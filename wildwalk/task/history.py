@@ -9,6 +9,7 @@
     heading change over 500ms 2        (cos Δψ, sin Δψ)
                               ---
                               262
+    gait clock (optional)     2        (sin, cos) of 2π·t/period; appended only with task.clock_period_s > 0
 
 Layout of the flat vector: the blocks above in that order, each block time-major from oldest to newest
 (``PROPRIO_LAYOUT`` gives the slices). Values are in physical units, unnormalised: normalisation belongs to the
@@ -35,10 +36,18 @@ HISTORY_FIELDS: tuple[tuple[str, int], ...] = (
     ("velocity", 3),
 )
 HEADING_FEATURES = 2
+CLOCK_FEATURES = 2  # the optional gait clock, after everything else (so the slices below hold either way)
 
 
-def proprio_size(history_length: int = 5) -> int:
-    return history_length * sum(w for _, w in HISTORY_FIELDS) + HEADING_FEATURES
+def proprio_size(history_length: int = 5, clock: bool = False) -> int:
+    return history_length * sum(w for _, w in HISTORY_FIELDS) + HEADING_FEATURES + (CLOCK_FEATURES if clock else 0)
+
+
+def clock_features(steps: int, control_dt: float, period_s: float) -> np.ndarray:
+    """(sin φ, cos φ) with φ = 2π·steps·control_dt/period_s: the gait clock's phase ``steps`` control steps into
+    an episode (φ = 0 at the episode's first observation)."""
+    phase = 2.0 * np.pi * (steps * control_dt / period_s)
+    return np.array([np.sin(phase), np.cos(phase)], dtype=np.float32)
 
 
 def proprio_layout(history_length: int = 5) -> dict[str, slice]:

@@ -68,17 +68,19 @@ def relabel(inputs: np.ndarray, config: TaskConfig, control_dt: float = CONTROL_
     return np.asarray(out, dtype=np.float32)
 
 
-def inputs_from_proprio(proprio: np.ndarray, discounts: np.ndarray, history_length: int) -> np.ndarray:
+def inputs_from_proprio(proprio: np.ndarray, discounts: np.ndarray, history_length: int,
+                        clock: bool = False) -> np.ndarray:
     """Approximate (T, 6) reward inputs of an episode from its (T + 1, P) proprio observations (module docstring,
-    source 2). ``discounts`` give the termination flags; the episode must be valid (no sensor fault)."""
+    source 2). ``discounts`` give the termination flags; the episode must be valid (no sensor fault). ``clock``:
+    the observations end with the gait clock's two numbers (``task.clock_period_s`` > 0), which the reward ignores."""
     from wildwalk.task.attitude import tilt_matrix_of_gravity
     from wildwalk.task.history import newest_entries, proprio_layout, proprio_size
     from wildwalk.task.velocity import LegKinematics, contact_point
 
     proprio = np.asarray(proprio, dtype=np.float64)
-    if proprio.ndim != 2 or proprio.shape[1] != proprio_size(history_length):
-        raise ValueError(f"proprio must be (T+1, {proprio_size(history_length)}) for history length "
-                         f"{history_length}, got shape {proprio.shape}")
+    if proprio.ndim != 2 or proprio.shape[1] != proprio_size(history_length, clock):
+        raise ValueError(f"proprio must be (T+1, {proprio_size(history_length, clock)}) for history length "
+                         f"{history_length}{' with the gait clock' if clock else ''}, got shape {proprio.shape}")
     joints, gravity, velocity = (newest_entries(proprio, history_length, name)
                                  for name in ("joint_pos", "gravity", "velocity"))
     cos_sin = proprio[:, proprio_layout(history_length)["heading_change"]]

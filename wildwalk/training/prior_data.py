@@ -227,7 +227,8 @@ def relabelled(episode: Episode, config: RunConfig, path: Path) -> tuple[np.ndar
     try:
         if EXTRA_KEY in episode.extras:
             return relabel(episode.extras[EXTRA_KEY], config.task), "exact"
-        inputs = inputs_from_proprio(episode.observations["proprio"], episode.discounts, config.task.history_length)
+        inputs = inputs_from_proprio(episode.observations["proprio"], episode.discounts, config.task.history_length,
+                                     clock=config.task.clock_period_s > 0)
         return relabel(inputs, config.task), "proprio"
     except ValueError as exc:
         raise PriorDataError(f"prior episode file {path}: its reward cannot be recomputed: {exc}") from None

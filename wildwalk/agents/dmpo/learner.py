@@ -277,6 +277,12 @@ class DMPOLearner:
         self._state = init_state(networks, config, jax.random.PRNGKey(seed))
         self._step = jitted_sgd_step(networks, config)
         self._steps = jitted_sgd_steps(networks, config)
+        # XLA on CPU runs convolutions inside a loop (the scan of ``sgd_steps``) about ten times slower than the
+        # same convolutions outside one (vision learner, batch 32: ~1 s of CPU per step against ~0.1 s; unrolling
+        # the scan restores the speed but compiles for minutes). So on CPU an image learner takes its chunk of
+        # steps one jitted call at a time — the same updates; only the per-call overhead, small beside its
+        # convolutions, is paid per step. Proprio-only networks, and every network on an accelerator, scan.
+        self._scan = not (networks.spec.image_keys and jax.default_backend() == "cpu")
         self._weights_cache: tuple[int, Any] | None = None
 
     @property
@@ -300,6 +306,14 @@ class DMPOLearner:
         """``len(batches)`` steps in one jitted call (see :func:`sgd_steps`); metrics averaged over them."""
         if len(batches) == 1:
             return self.step(batches[0])
+        if not self._scan:  # the same steps and the same averaged metrics as sgd_steps, one call each (see __init__)
+            per_step = []
+            for batch in batches:
+                self._state, metrics = self._step(self._state, _as_jax_batch(batch))
+                per_step.append(metrics)
+            stacked = jax.tree.map(lambda *xs: jnp.stack(xs), *per_step)
+            return {k: float(v[-1] if k == "skipped_updates" else jnp.mean(v.astype(jnp.float32)))
+                    for k, v in jax.device_get(stacked).items()}
         self._state, metrics = self._steps(self._state, _as_jax_batch(stack_batches(batches)))
         return {k: float(v) for k, v in jax.device_get(metrics).items()}
 
