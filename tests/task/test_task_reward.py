@@ -71,6 +71,24 @@ def test_the_paid_reward_is_the_documented_formula_on_hand_computed_cases():
     assert pay(heading_change=1.0).reward < 0  # spinning at 2 rad/s costs more than standing earns
 
 
+def test_the_tilt_rate_penalty_charges_the_square_of_the_roll_and_pitch_rate():
+    """− w_tilt_rate · ω² with ω = √(ω_x² + ω_y²) the step's ``tilt_rate``; off (weight 0) by default.
+
+    Mutations killed: the rate not squared, the term added instead of subtracted, the weight ignored, the term
+    left out of the recorded terms, a non-finite rate charged (a fault must pay nothing either way)."""
+    config = CFG.replace(w_tilt_rate=0.05)
+    fn = R.RewardFunction(config, DT)
+    paid = fn.step(0.0, STANDING, 1.0, 0.0, False, tilt_rate=2.0)
+    assert paid.terms.tilt_rate == pytest.approx(4.0)
+    assert paid.reward == pytest.approx(CFG.w_upright - 0.05 * 4.0)
+    assert fn.step(0.0, STANDING, 1.0, 0.0, False, tilt_rate=0.3).reward == pytest.approx(CFG.w_upright - 0.05 * 0.09)
+    assert R.RewardFunction(CFG, DT).step(0.0, STANDING, 1.0, 0.0, False, tilt_rate=2.0).reward == pytest.approx(
+        CFG.w_upright)  # the paper's reward: no such term
+    assert R.tilt_rate_term(float("nan")) == 0.0
+    assert fn.step(0.0, STANDING, 1.0, 0.0, False, sensor_fault=True, tilt_rate=5.0).reward == 0.0
+    assert R.as_dict(paid.terms)["tilt_rate"] == pytest.approx(4.0)
+
+
 def test_speed_is_gated_per_step_before_the_window_mean():
     """A step measured while sitting (no foot 0.16 m below the torso) or tilted past 35° contributes 0 to the
     window, and the gate opens linearly in between.

@@ -17,8 +17,9 @@ from wildwalk.task.relabel import EXTRA_KEY, REWARD_INPUTS, inputs_from_proprio,
 from wildwalk.training.prior_data import PriorDataError, load_prior
 
 STEPS = 60  # per episode: long enough for the velocity window and a fall or two under random actions
-# A changed reward: velocity paid double, a fall penalty, and sitting no longer paid for being upright.
-CHANGED = {"w_velocity": 3.0, "fall_penalty": 1.0, "stance_gates_upright": True}
+# A changed reward: velocity paid double, a fall penalty, sitting no longer paid for being upright, and the torso's
+# roll and pitch rates charged.
+CHANGED = {"w_velocity": 3.0, "fall_penalty": 1.0, "stance_gates_upright": True, "w_tilt_rate": 0.05}
 
 
 class RandomPolicy:
@@ -82,6 +83,19 @@ def test_relabelling_a_stored_sim_episode_reproduces_the_envs_own_rewards_exactl
     assert sum(bool(e.info["terminated"]) for e in default) >= 1  # a fall was relabelled too
 
 
+def test_files_from_before_the_tilt_rate_was_stored_relabel_only_without_its_penalty(sim_episodes):
+    """Six-column reward inputs (written before ``tilt_rate`` was stored) pay as before while the penalty is off,
+    and are refused, by name, when it is on (their rate is unknown; the proprio path knows it)."""
+    default, _, _, _ = sim_episodes
+    episode = default[0]
+    old = episode.extras[EXTRA_KEY][:, :6]
+    np.testing.assert_array_equal(relabel(old, blind().task), episode.rewards)
+    with pytest.raises(ValueError, match="w_tilt_rate 0.05"):
+        relabel(old, blind(w_tilt_rate=0.05).task)
+    rates = episode.extras[EXTRA_KEY][:, 6]
+    assert np.all(rates >= 0) and rates.max() > 0.1  # random actions rock the torso: the column is measured
+
+
 def test_a_changed_reward_is_recomputed_as_the_env_pays_it(sim_episodes):
     default, changed, _, _ = sim_episodes
     for old, new in zip(default, changed, strict=True):
@@ -112,7 +126,7 @@ def test_prior_episodes_enter_replay_with_this_runs_reward_and_say_so(tmp_path, 
     assert source["rewards"] == ({"exact": 2, "proprio": 0, "stored": 0} if keep_inputs
                                  else {"exact": 0, "proprio": 2, "stored": 0})
     assert source["reward_changes"] == {"w_velocity": [1.5, 3.0], "fall_penalty": [0.0, 1.0],
-                                        "stance_gates_upright": [False, True]}
+                                        "stance_gates_upright": [False, True], "w_tilt_rate": [0.0, 0.05]}
     assert source["reward_per_step_relabelled"] == pytest.approx(float(np.mean(paid)), abs=1e-5)
     assert loaded.provenance["reward"]["w_velocity"] == 3.0
     json.dumps(loaded.provenance)  # it goes to prior.json as it is

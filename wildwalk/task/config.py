@@ -26,6 +26,7 @@ class TaskConfig:
     Reward (per 50 ms control step):  r = w_velocity · clip(mean over velocity_window_s of gate · v_fwd, 0, v_max)
                                         + w_upright · upright
                                         − w_turning · (1 − cos Δψ_500ms)
+                                        − w_tilt_rate · (ω_x² + ω_y²)
                                         − fall_penalty on the step that terminates the episode
     See :mod:`wildwalk.task.reward` for why these weights.
     """
@@ -45,6 +46,8 @@ class TaskConfig:
     velocity_window_s: float = 0.5  # the speed paid is the estimate's mean over this long: net motion, not sway
     w_upright: float = 0.1  # standing perfectly upright → 0.10 per step
     w_turning: float = 2.0  # × (1 − cos Δψ over 500 ms); spinning at 2 rad/s costs ≈ 0.92 per step
+    # × the torso's squared roll-and-pitch rate (gyro x² + y², (rad/s)²): 0 is the paper's reward. See reward.py.
+    w_tilt_rate: float = 0.0
     # Velocity is paid only for motion made on its feet (see reward.velocity_gate): full weight while the lowest
     # sole point is ≥ stance_full_height below the torso (walk-ready: 0.245 m) and the torso within
     # gate_full_tilt of vertical, nothing at ≤ stance_zero_height (sitting: ≈ 0.12 m) or ≥ gate_zero_tilt (a dive).
@@ -114,7 +117,7 @@ class TaskConfig:
                      "turn_abort_inclination", "action_max_offset"):
             positive(name)
         for name in ("w_velocity", "w_upright", "w_turning", "fall_penalty", "inter_episode_pause_s",
-                     "battery_change_s", "clock_period_s"):
+                     "battery_change_s", "clock_period_s", "w_tilt_rate"):
             non_negative(name)
         if not (isinstance(self.max_inclination, int | float) and 0 < self.max_inclination < math.pi / 2):
             raise ConfigError("max_inclination", self.max_inclination, "radians in (0, π/2)")

@@ -36,8 +36,8 @@ controller and the next episode starts wherever the robot then is; ``"teleport"`
 new random standing pose instead. ``reset(seed=s)`` always starts a fresh experiment: robot re-seeded and placed
 anew, experiment clock at zero — so seeded resets are reproducible.
 
-``info`` keys: ``reward_terms`` (velocity, upright, turning), ``step_arrays`` = {``reward_inputs``: the float64
-numbers the reward was computed from, which the actor stores so that the reward can be recomputed later},
+``info`` keys: ``reward_terms`` (velocity, upright, turning, tilt_rate), ``step_arrays`` = {``reward_inputs``: the
+float64 numbers the reward was computed from, which the actor stores so that the reward can be recomputed later},
 ``velocity_estimate`` (3,), ``heading_change``, ``inclination``, ``experiment_time``, ``sensor_fault`` (None or a
 reason: NaN / frozen / clock stalled — the episode is truncated and must not be learned from), after reset
 ``standup`` (the stand-up report or None), and on a simulator ``eval`` = {forward_speed (true, m/s along the true
@@ -224,9 +224,11 @@ class OP3CourtEnv(gymnasium.Env):
         terminated = fault is None and termination.terminated(uz, self.config)
         # The env only measures; gate, window, clip, terms and fall penalty are all wildwalk.task.reward's.
         # One row of the reward's inputs, paid from and stored as it is: relabelling replays exactly these numbers.
+        tilt_rate = math.hypot(float(clean.gyro[0]), float(clean.gyro[1]))  # roll and pitch rate, rad/s
         inputs = reward_inputs(float(velocity[0]), self._velocity.support_height, uz, delta, terminated,
-                               sensor_fault=fault is not None)
-        paid = self._reward.step(*(float(x) for x in inputs[:4]), terminated, sensor_fault=fault is not None)
+                               sensor_fault=fault is not None, tilt_rate=tilt_rate)
+        paid = self._reward.step(*(float(x) for x in inputs[:4]), terminated, sensor_fault=fault is not None,
+                                 tilt_rate=tilt_rate)
         reward, terms = paid.reward, paid.terms
         truncated = fault is not None or termination.truncated(self._steps, self.config)
         self._last_terminated = terminated

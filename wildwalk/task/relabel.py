@@ -34,37 +34,50 @@ from wildwalk.robot.base import CONTROL_DT
 from wildwalk.task.config import TaskConfig
 from wildwalk.task.reward import RewardFunction
 
-# The per-step numbers RewardFunction.step takes, in its argument order (the flags as 0.0 / 1.0).
-REWARD_INPUTS = ("forward_velocity", "support_height", "up_z", "heading_change", "terminated", "sensor_fault")
+# The per-step numbers RewardFunction.step takes, in its argument order (the flags as 0.0 / 1.0). Files written
+# before ``tilt_rate`` was stored hold the first six: they relabel as long as the tilt-rate penalty is off.
+REWARD_INPUTS = ("forward_velocity", "support_height", "up_z", "heading_change", "terminated", "sensor_fault",
+                 "tilt_rate")
+INPUTS_BEFORE_TILT_RATE = 6
 EXTRA_KEY = "reward_inputs"  # the episode's extras member holding them: (T, len(REWARD_INPUTS)) float64
 
 # The TaskConfig fields the reward function reads: what relabelling recomputes (provenance lists the changed ones).
 REWARD_FIELDS = ("w_velocity", "max_reward_speed", "velocity_window_s", "w_upright", "w_turning", "fall_penalty",
                  "stance_full_height", "stance_zero_height", "gate_full_tilt", "gate_zero_tilt",
-                 "stance_gates_upright", "max_inclination")
+                 "stance_gates_upright", "max_inclination", "w_tilt_rate")
 # Fields that shape what was measured: a prior episode measured under other values cannot be paid as this run pays.
 MEASUREMENT_FIELDS = ("heading_window_s", "history_length")
 
 
 def reward_inputs(forward_velocity: float, support_height: float, up_z: float, heading_change: float,
-                  terminated: bool, sensor_fault: bool) -> np.ndarray:
+                  terminated: bool, sensor_fault: bool, tilt_rate: float = 0.0) -> np.ndarray:
     """One step's :data:`REWARD_INPUTS` as the float64 row the env reports and the episode file stores."""
     return np.array([forward_velocity, support_height, up_z, heading_change, float(terminated),
-                     float(sensor_fault)], dtype=np.float64)
+                     float(sensor_fault), tilt_rate], dtype=np.float64)
+
+
+def has_tilt_rate(inputs: np.ndarray) -> bool:
+    """Whether stored reward inputs include the tilt rate (files from before it was stored have six columns)."""
+    return np.ndim(inputs) == 2 and np.shape(inputs)[1] == len(REWARD_INPUTS)
 
 
 def relabel(inputs: np.ndarray, config: TaskConfig, control_dt: float = CONTROL_DT) -> np.ndarray:
     """The (T,) float32 rewards one episode earns under ``config``, from its (T, 6) reward inputs, step by step
     through a fresh :class:`RewardFunction` — the env's own reward code, velocity window and all."""
     inputs = np.asarray(inputs, dtype=np.float64)
+    if inputs.ndim == 2 and inputs.shape[1] == INPUTS_BEFORE_TILT_RATE:
+        if config.w_tilt_rate != 0.0:
+            raise ValueError("reward inputs stored without the tilt rate cannot be paid with w_tilt_rate "
+                             f"{config.w_tilt_rate}; relabel from the proprio observation instead")
+        inputs = np.concatenate([inputs, np.zeros((len(inputs), 1))], axis=1)
     if inputs.ndim != 2 or inputs.shape[1] != len(REWARD_INPUTS):
         raise ValueError(f"reward inputs must be (T, {len(REWARD_INPUTS)}), got shape {inputs.shape}")
     if not np.all(np.isfinite(inputs)):
         raise ValueError("reward inputs hold non-finite values")
     reward = RewardFunction(config, control_dt)
     reward.reset()
-    out = [reward.step(float(v), float(h), float(u), float(d), bool(t), sensor_fault=bool(f)).reward
-           for v, h, u, d, t, f in inputs]
+    out = [reward.step(float(v), float(h), float(u), float(d), bool(t), sensor_fault=bool(f), tilt_rate=float(w)).reward
+           for v, h, u, d, t, f, w in inputs]
     return np.asarray(out, dtype=np.float32)
 
 
@@ -81,8 +94,8 @@ def inputs_from_proprio(proprio: np.ndarray, discounts: np.ndarray, history_leng
     if proprio.ndim != 2 or proprio.shape[1] != proprio_size(history_length, clock):
         raise ValueError(f"proprio must be (T+1, {proprio_size(history_length, clock)}) for history length "
                          f"{history_length}{' with the gait clock' if clock else ''}, got shape {proprio.shape}")
-    joints, gravity, velocity = (newest_entries(proprio, history_length, name)
-                                 for name in ("joint_pos", "gravity", "velocity"))
+    joints, gravity, velocity, gyro = (newest_entries(proprio, history_length, name)
+                                       for name in ("joint_pos", "gravity", "velocity", "gyro"))
     cos_sin = proprio[:, proprio_layout(history_length)["heading_change"]]
     kinematics = LegKinematics()
     points = [kinematics.points_in_torso(q) @ tilt_matrix_of_gravity(g).T for q, g in zip(joints, gravity, strict=True)]
@@ -91,5 +104,6 @@ def inputs_from_proprio(proprio: np.ndarray, discounts: np.ndarray, history_leng
         height = float(-points[t][contact_point(points[t], points[t - 1]), 2])
         heading = math.atan2(float(cos_sin[t, 1]), float(cos_sin[t, 0]))
         rows.append(reward_inputs(float(velocity[t, 0]), height, float(-gravity[t, 2]), heading,
-                                  terminated=float(discounts[t - 1]) == 0.0, sensor_fault=False))
+                                  terminated=float(discounts[t - 1]) == 0.0, sensor_fault=False,
+                                  tilt_rate=math.hypot(float(gyro[t, 0]), float(gyro[t, 1]))))
     return np.array(rows, dtype=np.float64).reshape(len(proprio) - 1, len(REWARD_INPUTS))

@@ -4,6 +4,7 @@ support height, gravity direction, heading change, the fall flag) into each step
     r = w_velocity · clip(mean_500ms(gate · v_forward), 0, v_max)    velocity: paid for forward motion only
       + w_upright  · clip((up_z − cos θ_max) / (1 − cos θ_max), 0, 1)   upright: 1 vertical, 0 at the threshold
       − w_turning  · (1 − cos Δψ_500ms)                               no turning: ≈ Δψ²/2, small turns ~free
+      − w_tilt_rate · (ω_x² + ω_y²)                                   a steady torso: gyro roll and pitch rates
       − fall_penalty                                                  on the step that ends the episode by a fall
 
 Why the gate: the no-slip estimate measures how the legs move under the torso, which is the body's motion only
@@ -32,6 +33,13 @@ pink-e's final policy sat on the open floor for whole episodes (support height 0
 upright term its only income; docs/learning.md). ``TaskConfig.stance_gates_upright`` scales the upright term by
 the same stance ramp as the velocity gate, so only standing on its feet pays for being upright. Off by default:
 the paper's upright term is the orientation alone.
+
+The tilt-rate penalty (``TaskConfig.w_tilt_rate``, off by default: not one of the paper's terms) charges the
+square of the torso's roll and pitch rates, as the gyro measures them — the base angular-velocity penalty of most
+legged-locomotion rewards. Without it nothing in the reward tells a steady gait from one that rocks the torso by
+a radian a second and falls a few seconds later: both are paid the same until the fall. Reset-free gaits learnt
+without it rock at 0.8-1.4 rad/s RMS about each axis (10-episode evaluations) and fall in every direction;
+the square leaves the small rates of a steady walk almost free (0.3 rad/s costs 0.09·w) and makes rocking dear.
 
 Why these weights (defaults in :class:`wildwalk.task.config.TaskConfig`):
 
@@ -72,11 +80,13 @@ from wildwalk.task.config import TaskConfig
 
 @dataclasses.dataclass(frozen=True)
 class RewardTerms:
-    """The three unweighted terms: velocity in m/s (clipped), upright in [0, 1], turning in [0, 2]."""
+    """The unweighted terms: velocity in m/s (clipped), upright in [0, 1], turning in [0, 2], tilt rate in
+    (rad/s)² (the squared roll-and-pitch rate)."""
 
     velocity: float
     upright: float
     turning: float
+    tilt_rate: float = 0.0
 
 
 def velocity_term(forward_velocity: float, max_speed: float) -> float:
@@ -134,6 +144,12 @@ def upright_term(up_z: float, max_inclination: float) -> float:
     return float(min(max((up_z - c) / (1.0 - c), 0.0), 1.0))
 
 
+def tilt_rate_term(tilt_rate: float) -> float:
+    """ω_x² + ω_y² from the roll-and-pitch rate's magnitude ``tilt_rate`` (rad/s); 0 for a non-finite reading (a
+    fault pays nothing either way: the step is not learned from)."""
+    return float(tilt_rate * tilt_rate) if math.isfinite(tilt_rate) else 0.0
+
+
 def turning_term(heading_change: float) -> float:
     """1 − cos(heading change over the window): ≈ Δψ²/2, so small heading changes cost almost nothing."""
     return float(1.0 - math.cos(heading_change))
@@ -171,14 +187,15 @@ class RewardFunction:
         self._window.reset()
 
     def step(self, forward_velocity: float, support_height: float, up_z: float, heading_change: float,
-             terminated: bool, sensor_fault: bool = False) -> PaidReward:
+             terminated: bool, sensor_fault: bool = False, tilt_rate: float = 0.0) -> PaidReward:
         """This step's reward.
 
         ``forward_velocity``: the no-slip estimate's forward component (m/s, heading frame); ``support_height``:
         the lowest sole point's depth below the torso (m); ``up_z``: cos(tilt) from the orientation estimate;
         ``heading_change``: the gyro-integrated heading change over the heading window (rad); ``terminated``:
         this step ended the episode in a fall (the fall penalty is charged); ``sensor_fault``: the frame cannot be
-        trusted, and nothing is paid (the episode is cut and never learned from)."""
+        trusted, and nothing is paid (the episode is cut and never learned from); ``tilt_rate``: the gyro's roll and
+        pitch rate, √(ω_x² + ω_y²) in rad/s."""
         config = self.config
         tilt = math.acos(max(-1.0, min(1.0, up_z))) if math.isfinite(up_z) else math.inf
         gate = velocity_gate(support_height, tilt, config)
@@ -190,11 +207,12 @@ class RewardFunction:
             velocity=velocity_term(window_speed, config.max_reward_speed),
             upright=upright,
             turning=turning_term(heading_change),
+            tilt_rate=tilt_rate_term(tilt_rate),
         )
         if sensor_fault:
             return PaidReward(0.0, terms, gate, window_speed, 0.0)
         reward = (config.w_velocity * terms.velocity + config.w_upright * terms.upright
-                  - config.w_turning * terms.turning)
+                  - config.w_turning * terms.turning - config.w_tilt_rate * terms.tilt_rate)
         penalty = float(config.fall_penalty) if terminated else 0.0
         return PaidReward(float(reward - penalty), terms, gate, window_speed, penalty)
 

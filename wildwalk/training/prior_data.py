@@ -222,10 +222,11 @@ def relabelled(episode: Episode, config: RunConfig, path: Path) -> tuple[np.ndar
     stored) or ``stored`` (a ``gym:`` env's own reward, which no task setting changes)."""
     if config.train.env != "op3-court":
         return episode.rewards, "stored"
-    from wildwalk.task.relabel import EXTRA_KEY, inputs_from_proprio, relabel
+    from wildwalk.task.relabel import EXTRA_KEY, has_tilt_rate, inputs_from_proprio, relabel
 
     try:
-        if EXTRA_KEY in episode.extras:
+        # Stored inputs from before the tilt rate was stored pay exactly only while its penalty is off.
+        if EXTRA_KEY in episode.extras and (has_tilt_rate(episode.extras[EXTRA_KEY]) or config.task.w_tilt_rate == 0):
             return relabel(episode.extras[EXTRA_KEY], config.task), "exact"
         inputs = inputs_from_proprio(episode.observations["proprio"], episode.discounts, config.task.history_length,
                                      clock=config.task.clock_period_s > 0)

@@ -78,6 +78,59 @@ def learner_sgd_per_s(kind: str, batch_size: int = 32, seconds: float = 10.0, co
             "load_average": max(load_before, os.getloadavg()[0])}
 
 
+def vision_step_breakdown_ms(batch_size: int = 32, reps: int = 20, config: DMPOConfig | None = None) -> dict:
+    """Where a vision learner step's time goes: median ms of each piece, jitted alone, at ``batch_size``.
+
+    ``copy`` host-to-device of one batch; ``augment`` the DrQ shift of o and o'; ``encoder_forward`` one encoder
+    pass (a step makes three: online at o', target at o', online at o); ``encoder_forward_backward`` the online
+    pass at o with its gradient (the critic's); ``step`` one whole ``sgd_step``. What the step spends beyond
+    ``2·encoder_forward + encoder_forward_backward`` is the MLPs, the 20-sample E-step and the optimisers."""
+    import jax
+    import jax.numpy as jnp
+
+    from wildwalk.agents.dmpo.augment import shift_observation
+    from wildwalk.agents.dmpo.learner import _as_jax_batch
+
+    config = (config or DMPOConfig()).replace(batch_size=batch_size)
+    space = observation_space("vision")
+    agent = DMPOAgent(config, space, ACTION_SPACE, seed=0)
+    learner, networks = agent.learner, agent.learner.networks
+    batch = _as_jax_batch(random_batch(space, batch_size, np.random.default_rng(0)))
+    on_device = jax.device_put(batch)
+    params = learner.state.params["encoder"]
+    keys = networks.spec.image_keys
+    pad = max(config.image_shift, 4)
+
+    forward = jax.jit(lambda p, o: networks.encoder.apply(p, o))
+    forward_backward = jax.jit(jax.grad(lambda p, o: jnp.sum(networks.encoder.apply(p, o))))
+    augment = jax.jit(lambda o, n, k: (shift_observation(o, keys, k, pad), shift_observation(n, keys, k, pad)))
+
+    def timed(fn) -> float:
+        jax.block_until_ready(fn())  # compile
+        times = []
+        for _ in range(reps):
+            t = time.perf_counter()
+            jax.block_until_ready(fn())
+            times.append((time.perf_counter() - t) * 1e3)
+        return float(np.median(times))
+
+    key = jax.random.PRNGKey(0)
+    out = {
+        "copy": timed(lambda: jax.device_put(batch)),
+        "augment": timed(lambda: augment(on_device.observation, on_device.next_observation, key)),
+        "encoder_forward": timed(lambda: forward(params, on_device.observation)),
+        "encoder_forward_backward": timed(lambda: forward_backward(params, on_device.observation)),
+    }
+
+    def one_step():
+        learner.step(batch)
+        return learner.state.steps
+
+    out["step"] = timed(one_step)
+    out["rest"] = out["step"] - 2 * out["encoder_forward"] - out["encoder_forward_backward"]
+    return {"batch_size": batch_size, "ms": out, "load_average": os.getloadavg()[0]}
+
+
 def inference_latency_ms(kind: str = "vision", n: int = 1000, config: DMPOConfig | None = None) -> dict:
     """Batch-1 ``policy.act`` latency (sampling, host noise, device copy and back), p50 / p99 over ``n`` calls."""
     space = observation_space(kind)
@@ -116,6 +169,7 @@ def run_all(seconds: float = 10.0) -> dict:
         "learner_cpu_ms_per_step_vision": vision["cpu_ms_per_step"],
         "learner_batch_size": batch,
         "learner_load_average": max(blind["load_average"], vision["load_average"]),
+        "learner_vision_step_ms": vision_step_breakdown_ms(batch)["ms"],
         "inference_ms_p50": latency["p50_ms"],
         "inference_ms_p99": latency["p99_ms"],
     }
