@@ -18,12 +18,14 @@ import platform
 import sys
 import time
 from collections.abc import Callable
+from pathlib import Path
 
 TARGETS = {  # the project's speed targets on the 2-core CPU machine: (key, comparison, value)
     "sim_steps_per_s_blind": (">=", 1000.0),
     "sim_steps_per_s_vision": (">=", 500.0),
     "render_fps": (">=", 1000.0),
     "learner_sgd_per_s_vision": (">=", 10.0),
+    "train_env_steps_per_s_vision": (">=", 300_000 / (2.5 * 3600)),  # a 300k-step vision run in <= 2.5 h
     "inference_ms_p99": ("<=", 5.0),
 }
 
@@ -32,7 +34,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--json", action="store_true", help="print one JSON object (the figures by key)")
     parser.add_argument("--quick", action="store_true", help="shorter timing windows (rougher figures)")
     parser.add_argument("--only", default=None,
-                        help="comma-separated sections: sim,learner,replay,gateway (default: all)")
+                        help="comma-separated sections: sim,learner,replay,gateway,train (default: all)")
 
 
 def machine() -> dict:
@@ -85,7 +87,22 @@ def sections(quick: bool) -> dict[str, Callable[[], dict]]:
             return {"gateway_error": f"gateway not available: {exc}"}
         return bench.run_all(quick=quick)
 
-    return {"sim": sim, "learner": learner, "replay": replay, "gateway": gateway}
+    def train() -> dict:
+        from wildwalk.training.bench import train_env_steps_per_s
+
+        # The reset-free presets as `wildwalk train --config` runs them (in a checkout; paper defaults elsewhere).
+        presets = Path(__file__).resolve().parents[2] / "experiments"
+        out = {}
+        for agent, name in (("blind", "blind_reset_free_e0625.json"), ("vision", "vision_reset_free.json")):
+            preset = presets / name
+            steps = (3000, 1500) if quick else (6000, 2000)
+            r = train_env_steps_per_s(agent, str(preset) if preset.exists() else None, *steps)
+            out[f"train_env_steps_per_s_{agent}"] = r["env_steps_per_s"]
+            out[f"train_sgd_per_env_step_{agent}"] = r["sgd_per_env_step"]
+            out[f"train_preset_{agent}"] = preset.name if preset.exists() else "defaults"
+        return out
+
+    return {"sim": sim, "learner": learner, "replay": replay, "gateway": gateway, "train": train}
 
 
 def run(args: argparse.Namespace) -> int:
