@@ -89,6 +89,9 @@ class TrainConfig:
     context: str | None = None  # the env's context for training episodes (None: the default)
     actors: int = 1  # actor threads, each with its own env (one machine)
     checkpoint_interval_s: float = 300.0  # the learner's full state at most this long apart (and at exit)
+    # Also a checkpoint each time the env steps pass a multiple of this (0: by time only). Checkpoints by time fall
+    # at env steps that depend on the machine's load; picking a checkpoint by evaluation wants them by env steps.
+    checkpoint_every_steps: int = 0
     keep_checkpoints: int = 3  # the newest this many checkpoints are kept; 0: all (to pick the best by evaluation)
     eval_every_steps: int = 20_000  # evaluation episodes (mean action) every this many env steps; 0: never
     eval_episodes: int = 1  # episodes per periodic evaluation
@@ -106,6 +109,7 @@ class TrainConfig:
         _int_at_least(self, "eval_every_steps", 0)
         _int_at_least(self, "eval_episodes", 1)
         _int_at_least(self, "keep_checkpoints", 0)
+        _int_at_least(self, "checkpoint_every_steps", 0)
         if isinstance(self.seed, bool) or not isinstance(self.seed, int):
             raise ConfigError("seed", self.seed, "an integer")
         for name in ("checkpoint_interval_s", "log_every_s"):

@@ -69,3 +69,24 @@ def test_quiet_progress_prints_plain_lines(capsys):
     progress.close()
     err = capsys.readouterr().err
     assert "env steps 100/1,000" in err and "sgd steps 25" in err and "recent return 12.5" in err and "ETA" in err
+
+
+def test_checkpoints_by_env_steps_fall_at_every_multiple_whatever_the_clock(tmp_path):
+    """``checkpoint_every_steps``: one checkpoint per multiple of env steps passed (the time-based interval set far
+    beyond the run), so which checkpoints exist does not depend on the machine's speed; refused below 0."""
+    with pytest.raises(ConfigError, match="checkpoint_every_steps"):
+        RunConfig().replace("train", checkpoint_every_steps=-1)
+    config = RunConfig().replace("train", env="gym:Pendulum-v1", keep_checkpoints=0, eval_every_steps=0, steps=1200,
+                                 checkpoint_every_steps=300, checkpoint_interval_s=1e6)
+    config = config.replace("dmpo", policy_hidden=(8,), critic_hidden=(8,), num_atoms=5, num_samples=2,
+                            steps_per_call=1)
+    config = config.replace("replay", min_replay_steps=200, sgd_per_env_step=0.25, actors_wait=True)
+    runner = InlineRunner(config, tmp_path / "run", quiet=True)
+    runner.run()
+    env_steps = [runner.checkpoints.load(p)[0]["counters"]["env_steps"] for p in runner.checkpoints.paths()]
+    # one as each multiple of 300 env steps is passed (an episode's steps arrive together: within 200 of it),
+    # and the exit's
+    assert len(env_steps) in (4, 5), env_steps
+    for k, multiple in enumerate((300, 600, 900)):
+        assert multiple <= env_steps[k] < multiple + 200, env_steps
+    assert env_steps[-1] == 1200

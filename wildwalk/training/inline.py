@@ -9,7 +9,7 @@ Roles, as in Acme, talk only through narrow interfaces:
 * the **rate limiter** lets the learner (this process's main thread) take a gradient step only while
   ``sgd_steps < ratio × env_steps``; actors never wait unless ``replay.actors_wait`` (simulation) is set.
 
-The learner checkpoints every ``checkpoint_interval_s`` and at exit (also on Ctrl-C / SIGTERM). ``resume=True``
+The learner checkpoints every ``checkpoint_interval_s``, each ``checkpoint_every_steps`` env steps (if set) and at exit (also on Ctrl-C / SIGTERM). ``resume=True``
 rebuilds replay and the env-step count from ``episodes/`` (every episode ever collected — including those after
 the last checkpoint) and the learner and its SGD-step count from the newest checkpoint.
 
@@ -489,6 +489,7 @@ class InlineRunner:
             th.start()
         chunk = self.config.dmpo.steps_per_call
         last_ckpt = last_log = last_progress = time.monotonic()
+        ckpt_bucket = self.limiter.env_steps // t.checkpoint_every_steps if t.checkpoint_every_steps else 0
         log_sgd, log_env, sums, count = self.limiter.sgd_steps, self.limiter.env_steps, {}, 0
         interrupted = False
         previous_handlers = self._defer_stop_signals()
@@ -523,9 +524,10 @@ class InlineRunner:
                 if now - last_log >= t.log_every_s:
                     self._log_learner(sums, count, now - last_log, log_env, log_sgd)
                     log_sgd, log_env, sums, count, last_log = self.limiter.sgd_steps, self.limiter.env_steps, {}, 0, now
-                if now - last_ckpt >= t.checkpoint_interval_s:
+                step_bucket = self.limiter.env_steps // t.checkpoint_every_steps if t.checkpoint_every_steps else 0
+                if now - last_ckpt >= t.checkpoint_interval_s or step_bucket > ckpt_bucket:
                     self.checkpoint()
-                    last_ckpt = now
+                    last_ckpt, ckpt_bucket = now, step_bucket
         except KeyboardInterrupt:
             interrupted = True
         finally:
