@@ -224,7 +224,7 @@ class OP3CourtEnv(gymnasium.Env):
         terminated = fault is None and termination.terminated(uz, self.config)
         # The env only measures; gate, window, clip, terms and fall penalty are all wildwalk.task.reward's.
         # One row of the reward's inputs, paid from and stored as it is: relabelling replays exactly these numbers.
-        tilt_rate = math.hypot(float(clean.gyro[0]), float(clean.gyro[1]))  # roll and pitch rate, rad/s
+        tilt_rate = reward_fns.roll_pitch_rate(clean.gyro)
         inputs = reward_inputs(float(velocity[0]), self._velocity.support_height, uz, delta, terminated,
                                sensor_fault=fault is not None, tilt_rate=tilt_rate)
         paid = self._reward.step(*(float(x) for x in inputs[:4]), terminated, sensor_fault=fault is not None,

@@ -32,7 +32,7 @@ import numpy as np
 
 from wildwalk.robot.base import CONTROL_DT
 from wildwalk.task.config import TaskConfig
-from wildwalk.task.reward import RewardFunction
+from wildwalk.task.reward import RewardFunction, roll_pitch_rate
 
 # The per-step numbers RewardFunction.step takes, in its argument order (the flags as 0.0 / 1.0). Files written
 # before ``tilt_rate`` was stored hold the first six: they relabel as long as the tilt-rate penalty is off.
@@ -76,7 +76,8 @@ def relabel(inputs: np.ndarray, config: TaskConfig, control_dt: float = CONTROL_
         raise ValueError("reward inputs hold non-finite values")
     reward = RewardFunction(config, control_dt)
     reward.reset()
-    out = [reward.step(float(v), float(h), float(u), float(d), bool(t), sensor_fault=bool(f), tilt_rate=float(w)).reward
+    out = [reward.step(float(v), float(h), float(u), float(d), bool(t), sensor_fault=bool(f),
+                       tilt_rate=float(w)).reward
            for v, h, u, d, t, f, w in inputs]
     return np.asarray(out, dtype=np.float32)
 
@@ -105,5 +106,5 @@ def inputs_from_proprio(proprio: np.ndarray, discounts: np.ndarray, history_leng
         heading = math.atan2(float(cos_sin[t, 1]), float(cos_sin[t, 0]))
         rows.append(reward_inputs(float(velocity[t, 0]), height, float(-gravity[t, 2]), heading,
                                   terminated=float(discounts[t - 1]) == 0.0, sensor_fault=False,
-                                  tilt_rate=math.hypot(float(gyro[t, 0]), float(gyro[t, 1]))))
+                                  tilt_rate=roll_pitch_rate(gyro[t])))
     return np.array(rows, dtype=np.float64).reshape(len(proprio) - 1, len(REWARD_INPUTS))

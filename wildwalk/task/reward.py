@@ -144,6 +144,11 @@ def upright_term(up_z: float, max_inclination: float) -> float:
     return float(min(max((up_z - c) / (1.0 - c), 0.0), 1.0))
 
 
+def roll_pitch_rate(gyro) -> float:
+    """√(ω_x² + ω_y²) of a body-frame gyro reading (rad/s): the ``tilt_rate`` the reward takes."""
+    return math.hypot(float(gyro[0]), float(gyro[1]))
+
+
 def tilt_rate_term(tilt_rate: float) -> float:
     """ω_x² + ω_y² from the roll-and-pitch rate's magnitude ``tilt_rate`` (rad/s); 0 for a non-finite reading (a
     fault pays nothing either way: the step is not learned from)."""

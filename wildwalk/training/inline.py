@@ -9,7 +9,8 @@ Roles, as in Acme, talk only through narrow interfaces:
 * the **rate limiter** lets the learner (this process's main thread) take a gradient step only while
   ``sgd_steps < ratio × env_steps``; actors never wait unless ``replay.actors_wait`` (simulation) is set.
 
-The learner checkpoints every ``checkpoint_interval_s``, each ``checkpoint_every_steps`` env steps (if set) and at exit (also on Ctrl-C / SIGTERM). ``resume=True``
+The learner checkpoints every ``checkpoint_interval_s``, each ``checkpoint_every_steps`` env steps (if set) and at
+exit (also on Ctrl-C / SIGTERM). ``resume=True``
 rebuilds replay and the env-step count from ``episodes/`` (every episode ever collected — including those after
 the last checkpoint) and the learner and its SGD-step count from the newest checkpoint.
 

@@ -226,8 +226,9 @@ def relabelled(episode: Episode, config: RunConfig, path: Path) -> tuple[np.ndar
 
     try:
         # Stored inputs from before the tilt rate was stored pay exactly only while its penalty is off.
-        if EXTRA_KEY in episode.extras and (has_tilt_rate(episode.extras[EXTRA_KEY]) or config.task.w_tilt_rate == 0):
-            return relabel(episode.extras[EXTRA_KEY], config.task), "exact"
+        stored = episode.extras.get(EXTRA_KEY)
+        if stored is not None and (has_tilt_rate(stored) or config.task.w_tilt_rate == 0):
+            return relabel(stored, config.task), "exact"
         inputs = inputs_from_proprio(episode.observations["proprio"], episode.discounts, config.task.history_length,
                                      clock=config.task.clock_period_s > 0)
         return relabel(inputs, config.task), "proprio"

@@ -221,8 +221,13 @@ def sgd_steps(networks: DMPONetworks, config: DMPOConfig, state: TrainState, bat
     """``len(batches)`` learner steps in one call: ``sgd_step`` scanned over batches stacked on a leading axis.
     Pure; returns (state, metrics averaged over the steps). The same updates as calling ``sgd_step`` in a loop."""
     state, metrics = jax.lax.scan(functools.partial(sgd_step, networks, config), state, batches)
-    last = {"skipped_updates"}  # a counter: its last value, not its mean
-    return state, {k: (v[-1] if k in last else jnp.mean(v.astype(jnp.float32))) for k, v in metrics.items()}
+    return state, chunk_metrics(metrics)
+
+
+def chunk_metrics(metrics: dict) -> dict:
+    """Per-step metrics stacked on a leading axis -> one value each: the mean, but the last value of a counter."""
+    last = {"skipped_updates"}
+    return {k: (v[-1] if k in last else jnp.mean(v.astype(jnp.float32))) for k, v in metrics.items()}
 
 
 def stack_batches(batches: list[Batch]) -> Batch:
@@ -311,9 +316,8 @@ class DMPOLearner:
             for batch in batches:
                 self._state, metrics = self._step(self._state, _as_jax_batch(batch))
                 per_step.append(metrics)
-            stacked = jax.tree.map(lambda *xs: jnp.stack(xs), *per_step)
-            return {k: float(v[-1] if k == "skipped_updates" else jnp.mean(v.astype(jnp.float32)))
-                    for k, v in jax.device_get(stacked).items()}
+            metrics = chunk_metrics(jax.tree.map(lambda *xs: jnp.stack(xs), *per_step))
+            return {k: float(v) for k, v in jax.device_get(metrics).items()}
         self._state, metrics = self._steps(self._state, _as_jax_batch(stack_batches(batches)))
         return {k: float(v) for k, v in jax.device_get(metrics).items()}
 
