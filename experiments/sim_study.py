@@ -1,9 +1,9 @@
 #!/usr/bin/env python
 """The paper's simulation study (Section 4.1, Figures 3 and 4, Table 2) at a budget of your choosing.
 
-For each agent (vision, pose, blind) and seed, train in the open court with ``wildwalk train`` in ``--chunks``
-equal pieces (``--resume`` between them); after each piece evaluate the latest policy with ``wildwalk eval`` in
-the open court (``nominal``) and with the extra wall it never saw (``extra-wall``). Then:
+For each agent (vision, pose, blind) and seed, train in the open court with one ``wildwalk train`` that keeps a
+checkpoint every ``--steps``/``--chunks`` env steps; evaluate each of those with ``wildwalk eval`` in the open
+court (``nominal``) and with the extra wall it never saw (``extra-wall``). Then:
 
 * ``figures/fig4_return_vs_env_steps.png`` and ``fig4_return_vs_experiment_time.png`` — learning curves, mean over
   seeds with a 95% band, tested with and without the extra wall (Figure 4);
@@ -13,8 +13,11 @@ the open court (``nominal``) and with the extra wall it never saw (``extra-wall`
 * with ``--distributed``: a run with two actors sharing one learner, compared with the single-actor run of the same
   agent and seed (Figure 5 left and right, in simulation).
 
-The script is restartable: pieces already trained and evaluated are skipped. Anything after ``--`` is passed to
-every ``wildwalk train`` call (e.g. ``-- --policy-hidden 64,64`` for a quick look).
+The script is restartable: a run continues where it stopped (``--resume``) and evaluations already made are
+skipped. A run trained elsewhere joins the study when linked as ``OUT/runs/AGENT-seedK`` (e.g. a
+``benchmarks/learn_to_walk.py`` run with ``--checkpoint-every-steps`` dividing steps/chunks). Anything after
+``--`` is passed to every ``wildwalk train`` call (e.g. ``-- --config experiments/vision_reset_free.json``: every
+agent on the same reset-free protocol, ``--agent`` overriding the preset's).
 
     python experiments/sim_study.py --out runs/study --steps 1000000 --seeds 3
     python experiments/sim_study.py --out /tmp/study --steps 2000 --chunks 2 --seeds 2 -- --min-replay-steps 200
@@ -40,14 +43,37 @@ def wildwalk(*args: str) -> None:
     subprocess.run(cmd, check=True)
 
 
-def trained_steps(run_dir: Path) -> int:
-    """Env steps of the run's newest checkpoint (0 if none): what ``wildwalk eval`` will evaluate."""
+def checkpoint_steps(run_dir: Path) -> list[tuple[int, str]]:
+    """(env steps, file name) of each checkpoint of the run, oldest first (none: [])."""
     from wildwalk.training.checkpoint import CheckpointDir
 
     if not (run_dir / "checkpoints").exists():
-        return 0
-    found = CheckpointDir(run_dir / "checkpoints").load_latest()
-    return int(found[0]["counters"]["env_steps"]) if found else 0
+        return []
+    out = []
+    directory = CheckpointDir(run_dir / "checkpoints", keep=0)
+    for path in directory.paths():
+        state, _ = directory.load(path.name)
+        out.append((int(state["counters"]["env_steps"]), path.name))
+    return out
+
+
+def trained_steps(run_dir: Path) -> int:
+    """Env steps of the run's newest checkpoint (0 if none)."""
+    found = checkpoint_steps(run_dir)
+    return found[-1][0] if found else 0
+
+
+def evaluation_points(found: list[tuple[int, str]], every: int, total: int) -> list[tuple[int, str]]:
+    """The checkpoints to evaluate: for each multiple k·``every`` up to ``total``, the first checkpoint at or past
+    it and before the next multiple. ``wildwalk train --checkpoint-every-steps`` writes one just past each multiple
+    (a resumed or ``benchmarks/learn_to_walk.py`` run has extra checkpoints by time: those are skipped), so every
+    agent and seed is evaluated at the same env steps."""
+    points = []
+    for k in range(1, total // every + 1):
+        hit = next(((s, name) for s, name in found if k * every <= s < (k + 1) * every), None)
+        if hit is not None:
+            points.append(hit)
+    return points
 
 
 def evaluated(run_dir: Path, context: str, env_steps: int) -> bool:
@@ -59,16 +85,21 @@ def evaluated(run_dir: Path, context: str, env_steps: int) -> bool:
 
 
 def train_and_evaluate(run_dir: Path, agent: str, seed: int, args, extra: list[str], actors: int = 1) -> None:
-    for k in range(1, args.chunks + 1):
-        target = args.steps * k // args.chunks
-        if trained_steps(run_dir) < target:
-            resume = ["--resume"] if (run_dir / "config.json").exists() else []
-            wildwalk("train", "--run-dir", str(run_dir), *resume, "--agent", agent, "--seed", str(seed),
-                     "--steps", str(target), "--actors", str(actors), "--quiet", *extra)
-        steps = trained_steps(run_dir)
+    """One uninterrupted ``wildwalk train`` (resumed if the run exists) that checkpoints every steps/chunks env
+    steps and keeps every checkpoint; then each of those checkpoints evaluated in the open court and with the
+    extra wall. Training in one go (rather than stopping at each evaluation point) keeps the learner, its replay
+    and its actors as a plain run has them, and a run started elsewhere (e.g. by learn_to_walk.py, linked in as
+    ``runs/AGENT-seedK``) is evaluated the same way."""
+    every = max(1, args.steps // args.chunks)
+    if trained_steps(run_dir) < args.steps:
+        resume = ["--resume"] if (run_dir / "config.json").exists() else []
+        wildwalk("train", "--run-dir", str(run_dir), *resume, "--agent", agent, "--seed", str(seed),
+                 "--steps", str(args.steps), "--actors", str(actors), "--checkpoint-every-steps", str(every),
+                 "--keep-checkpoints", "0", "--quiet", *extra)
+    for k, (steps, name) in enumerate(evaluation_points(checkpoint_steps(run_dir), every, args.steps), start=1):
         for context in TEST_CONTEXTS:
             if not evaluated(run_dir, context, steps):
-                wildwalk("eval", "--run-dir", str(run_dir), "--context", context,
+                wildwalk("eval", "--run-dir", str(run_dir), "--context", context, "--checkpoint", name,
                          "--episodes", str(args.eval_episodes), "--seed", str(10_000 + k))
 
 

@@ -1,0 +1,75 @@
+"""The simulation study script (experiments/sim_study.py): which checkpoints it evaluates, and one real tiny study.
+
+Why a real run: the study is what turns runs into the paper's Figure 4 and Table 2; what can silently go wrong is
+the plumbing — checkpoints not written at the evaluation points, evaluations made at different env steps for
+different seeds, a restart training again or evaluating twice — and only real files show that.
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib.util
+import json
+from pathlib import Path
+
+from tests.eval.conftest import TINY_RUN
+
+SCRIPT = Path(__file__).resolve().parents[2] / "experiments" / "sim_study.py"
+
+
+def load_study():
+    spec = importlib.util.spec_from_file_location("sim_study", SCRIPT)
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
+def test_evaluation_points_take_the_first_checkpoint_past_each_multiple():
+    study = load_study()
+    found = [(50, "a"), (104, "b"), (130, "by-time"), (160, "c"), (203, "d"), (260, "e")]
+    assert study.evaluation_points(found, every=100, total=200) == [(104, "b"), (203, "d")]
+    # a multiple with no checkpoint in its bucket (a run stopped early) is left out, not filled from the next one
+    assert study.evaluation_points([(50, "a"), (230, "x")], every=100, total=300) == [(230, "x")]
+    assert study.evaluation_points([], every=100, total=300) == []
+
+
+def _flags_without(names: set[str]) -> list[str]:
+    """TINY_RUN minus the flags the study sets itself (each flag with its value)."""
+    out, skip = [], False
+    for i, token in enumerate(TINY_RUN):
+        if skip:
+            skip = False
+            continue
+        if token in names:
+            skip = token != "--quiet"
+            continue
+        out.append(token)
+    return out
+
+
+def test_tiny_study_trains_once_evaluates_every_point_in_both_contexts_and_restarts_idle(tmp_path):
+    study = load_study()
+    out = tmp_path / "study"
+    extra = _flags_without({"--agent", "--steps", "--actors", "--seed", "--quiet"})
+    args = ["--out", str(out), "--agents", "blind", "--seeds", "1", "--steps", "200", "--chunks", "2",
+            "--eval-episodes", "1", "--", *extra]
+    assert study.main(args) == 0
+
+    run = out / "runs" / "blind-seed0"
+    points = study.evaluation_points(study.checkpoint_steps(run), 100, 200)
+    assert [s // 100 for s, _ in points] == [1, 2]  # one checkpoint just past each evaluation point
+    for context in study.TEST_CONTEXTS:
+        summaries = [json.loads(p.read_text()) for p in (run / "eval").glob(f"{context}-*[0-9].json")]
+        evaluated = {s["env_steps"] for s in summaries if s.get("context") == context}
+        assert {steps for steps, _ in points} <= evaluated, context
+    for name in ("fig4_return_vs_env_steps.png", "fig4_return_vs_experiment_time.png", "table2.md"):
+        assert (out / "figures" / name).stat().st_size > 0, name
+
+    # A restart finds everything trained and evaluated: no new checkpoint, no new evaluation summary.
+    def files():
+        return sorted(p.name for p in (run / "eval").glob("*.json")), sorted(p.name for p in (run / "checkpoints").iterdir())
+
+    before = files()
+    assert study.main(["--figures-only", *args]) == 0
+    study.train_and_evaluate(run, "blind", 0, argparse.Namespace(steps=200, chunks=2, eval_episodes=1), extra)
+    assert files() == before
