@@ -124,7 +124,11 @@ def build_agent(config: RunConfig, env: gymnasium.Env):
     """The learner side: networks, learner state (with optimisers) and ``make_policy`` for the actors."""
     from wildwalk.agents.dmpo.agent import DMPOAgent  # JAX: imported only when an agent is built
 
-    return DMPOAgent(config.dmpo, env.observation_space, env.action_space, seed=config.train.seed)
+    mirror = None
+    if config.dmpo.mirror_probability > 0:  # only the OP3 court knows its mirror; elsewhere the learner refuses
+        spec = getattr(env.unwrapped, "mirror_spec", None)
+        mirror = spec() if callable(spec) else None
+    return DMPOAgent(config.dmpo, env.observation_space, env.action_space, seed=config.train.seed, mirror=mirror)
 
 
 def build_policy(config: RunConfig, env: gymnasium.Env, version: int, params: Any, networks=None):

@@ -56,3 +56,31 @@ class Batch(NamedTuple):
     reward: np.ndarray  # (B,)
     discount: np.ndarray  # (B,)
     next_observation: dict[str, np.ndarray]  # (B, ...)
+
+
+@dataclasses.dataclass(frozen=True)
+class MirrorSpec:
+    """How to reflect one transition of an environment left-to-right, as plain arrays (no JAX, no simulator).
+
+    A task whose robot and reward are mirror-symmetric gets, for every transition (o, a, r, o'), a second valid one
+    (M o, M a, r, M o') for free; a learner trained on both needs half the data to learn what both sides of the body
+    should do (wildwalk.task.mirror builds this for the OP3; wildwalk.agents.dmpo.augment applies it).
+
+    ``vectors``: per flat observation key, (index, sign) with x' = sign · x[..., index].
+    ``images``: the image keys, flipped along their width axis (``(..., H, W, C)``).
+    ``action_*``: actions are affine-per-half maps of joint targets (0 ↦ ``action_center``, ±1 ↦ the range ends);
+    the mirrored action is the one that commands the mirrored targets t' = action_sign · t[action_index]."""
+
+    vectors: tuple[tuple[str, np.ndarray, np.ndarray], ...]
+    images: tuple[str, ...]
+    action_index: np.ndarray
+    action_sign: np.ndarray
+    action_lower: np.ndarray
+    action_upper: np.ndarray
+    action_center: np.ndarray
+
+    def key(self) -> tuple:
+        """Hashable and equal for equal specs (to share compiled learner steps)."""
+        arrays = lambda *xs: tuple(tuple(np.asarray(x).tolist()) for x in xs)  # noqa: E731
+        return (tuple((k, *arrays(i, s)) for k, i, s in self.vectors), self.images,
+                arrays(self.action_index, self.action_sign, self.action_lower, self.action_upper, self.action_center))

@@ -237,6 +237,14 @@ class OP3CourtEnv(gymnasium.Env):
         info[STEP_ARRAYS] = {REWARD_INPUTS_KEY: inputs}
         return self._observation(clean), float(reward), bool(terminated), bool(truncated), info
 
+    def mirror_spec(self):
+        """The left-right mirror of this env's transitions (wildwalk.task.mirror), for learners that use it."""
+        from wildwalk.task.mirror import court_mirror
+
+        scaler = self._actions.scaler
+        return court_mirror(self.agent, self.config.history_length, self.config.clock_period_s > 0, scaler.lower,
+                            scaler.upper, scaler.center)
+
     def render(self):
         """``rgb_array``: the newest egocentric camera frame (64×64×3 uint8); None without a render mode."""
         if self.render_mode != "rgb_array" or self._frame is None:

@@ -49,3 +49,46 @@ def shift_observation(observation: Mapping[str, jax.Array], image_keys: tuple[st
     for k in image_keys:
         out[k] = random_shift(observation[k], offsets, pad)
     return out
+
+
+def mirror_vectors(x: jax.Array, index: jax.Array, sign: jax.Array, flip: jax.Array) -> jax.Array:
+    """(B, D) -> the same, rows where ``flip`` reflected: sign · x[..., index]."""
+    return jnp.where(flip[:, None], x[:, index] * sign, x)
+
+
+def mirror_images(images: jax.Array, flip: jax.Array) -> jax.Array:
+    """(B, ..., H, W, C) uint8 -> the same, samples where ``flip`` mirrored left-right (width axis)."""
+    shape = (flip.shape[0],) + (1,) * (images.ndim - 1)
+    return jnp.where(flip.reshape(shape), jnp.flip(images, axis=-2), images)
+
+
+def mirror_actions(action: jax.Array, spec, flip: jax.Array) -> jax.Array:
+    """(B, A) in [-1, 1] -> the actions that command the mirrored joint targets, rows where ``flip``.
+
+    Actions scale piecewise linearly about a centre pose (0 ↦ centre, ±1 ↦ the range ends), and the OP3's centre
+    (walk-ready) is not exactly symmetric (head pan 0.04 rad), so the map goes through joint targets rather than
+    flipping action signs: a → targets → reflected targets → action."""
+    lo, hi, c = (jnp.asarray(v) for v in (spec.action_lower, spec.action_upper, spec.action_center))
+    target = jnp.where(action >= 0, c + action * (hi - c), c + action * (c - lo))
+    mirrored = target[:, spec.action_index] * jnp.asarray(spec.action_sign)
+    up = jnp.where(hi > c, (mirrored - c) / jnp.where(hi > c, hi - c, 1.0), 0.0)
+    down = jnp.where(c > lo, (mirrored - c) / jnp.where(c > lo, c - lo, 1.0), 0.0)
+    out = jnp.clip(jnp.where(mirrored >= c, up, down), -1.0, 1.0)
+    return jnp.where(flip[:, None], out, action)
+
+
+def mirror_transitions(observation: Mapping[str, jax.Array], action: jax.Array,
+                       next_observation: Mapping[str, jax.Array], spec, key: jax.Array, probability: float):
+    """Each sample of a batch reflected (o, a, o' together) with ``probability``; ``spec`` a
+    :class:`wildwalk.types.MirrorSpec`. Returns (observation, action, next_observation)."""
+    flip = jax.random.bernoulli(key, probability, (action.shape[0],))
+
+    def reflect(obs):
+        out = dict(obs)
+        for k, index, sign in spec.vectors:
+            out[k] = mirror_vectors(obs[k], jnp.asarray(index), jnp.asarray(sign), flip)
+        for k in spec.images:
+            out[k] = mirror_images(obs[k], flip)
+        return out
+
+    return reflect(observation), mirror_actions(action, spec, flip), reflect(next_observation)

@@ -58,6 +58,9 @@ class DMPOConfig:
     # 32x32x24; about 4x fewer conv FLOPs), "avg_pool" (lossy, cheapest) or "none" (full resolution, slowest).
     encoder_stem: str = "space_to_depth"
     encoder_stem_factor: int = 2
+    # Share of each batch's transitions (o, a, o') the learner reflects left-right (0 = off; 0.5: DUP's half),
+    # for an environment that provides its mirror (the OP3 court: wildwalk.task.mirror; see augment.py).
+    mirror_probability: float = 0.0
     image_shift: int = 0  # DrQ random shift of the learner's images by up to this many pixels (0 = off; see augment.py)
     policy_hidden: tuple[int, ...] = (256, 256, 256)
     critic_hidden: tuple[int, ...] = (512, 512, 256)
@@ -104,6 +107,9 @@ class DMPOConfig:
                 raise ConfigError(name, value, "a non-empty tuple of positive integers")
         if isinstance(self.image_shift, bool) or not isinstance(self.image_shift, int) or self.image_shift < 0:
             raise ConfigError("image_shift", self.image_shift, "an integer >= 0 (pixels; 0 = no augmentation)")
+        m = self.mirror_probability
+        if isinstance(m, bool) or not isinstance(m, (int, float)) or not 0.0 <= m <= 1.0:
+            raise ConfigError("mirror_probability", m, "a number in [0, 1] (0 = no mirrored transitions)")
         d = self.critic_dropout
         if isinstance(d, bool) or not isinstance(d, (int, float)) or not 0.0 <= d < 1.0:
             raise ConfigError("critic_dropout", d, "a number in [0, 1) (0 = no dropout)")

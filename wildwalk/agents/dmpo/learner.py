@@ -2,7 +2,8 @@
 stateful wrapper (``DMPOLearner``) that owns the current state, its version and checkpoints.
 
 One step, top to bottom (see ``dmpo_losses``):
-  0. With ``image_shift`` (vision): every sampled o and o' is shifted by a random few pixels (DrQ, augment.py).
+  0. With ``mirror_probability`` (an env with a left-right mirror): that share of the sampled (o, a, o') reflected
+     (augment.py). With ``image_shift`` (vision): every sampled o and o' shifted by a few pixels (DrQ).
   1. At the bootstrap states o' = o_{t+k}: sample N actions from the target policy; score them with the target
      critic (its distribution for the critic target, its mean for the E-step).
   2. Critic: cross-entropy to the projected n-step target, the bootstrap a mixture over the N sampled actions.
@@ -30,10 +31,11 @@ import numpy as np
 import optax
 
 from wildwalk.agents.dmpo import losses as L
-from wildwalk.agents.dmpo.augment import shift_observation
+from wildwalk.agents.dmpo.augment import mirror_transitions, shift_observation
 from wildwalk.agents.dmpo.config import DMPOConfig
 from wildwalk.agents.dmpo.networks import DMPONetworks
-from wildwalk.types import Batch
+from wildwalk.errors import ConfigError
+from wildwalk.types import Batch, MirrorSpec
 
 
 class TrainState(NamedTuple):
@@ -92,6 +94,7 @@ def dmpo_losses(
     target_params: dict,
     batch: Batch,
     key: jax.Array,
+    mirror: MirrorSpec | None = None,
 ) -> tuple[dict[str, jax.Array], dict[str, jax.Array]]:
     """All DMPO losses for one batch, as a pure function of (params, duals); differentiate their sum.
 
@@ -103,7 +106,11 @@ def dmpo_losses(
     sg = jax.lax.stop_gradient
     n = config.num_samples
 
-    observation, next_observation = batch.observation, batch.next_observation
+    observation, action, next_observation = batch.observation, batch.action, batch.next_observation
+    if mirror is not None and config.mirror_probability > 0:  # reflected transitions: the same reward
+        key, k_mirror = jax.random.split(key)
+        observation, action, next_observation = mirror_transitions(observation, action, next_observation, mirror,
+                                                                   k_mirror, config.mirror_probability)
     if config.image_shift > 0 and networks.spec.image_keys:  # DrQ: the learner sees randomly shifted views
         key, k_obs, k_next = jax.random.split(key, 3)
         observation = shift_observation(observation, networks.spec.image_keys, k_obs, config.image_shift)
@@ -126,7 +133,7 @@ def dmpo_losses(
 
     # 2. Critic: n-step distributional TD with the bootstrap a mixture over the sampled actions.
     features = enc.apply(params["encoder"], observation)
-    logits = cri.apply(params["critic"], features, batch.action, **online_drop)
+    logits = cri.apply(params["critic"], features, action, **online_drop)
     critic_loss, _ = L.categorical_critic_loss(logits, batch.reward, batch.discount, next_probs.mean(0), support)
 
     # 3. Policy: E-step (temperature duals), M-step (decoupled per-dimension KL).
@@ -169,13 +176,14 @@ def dmpo_losses(
     return {"critic": critic_loss, "policy": m.loss, "dual": temperature_loss}, metrics
 
 
-def sgd_step(networks: DMPONetworks, config: DMPOConfig, state: TrainState, batch: Batch):
-    """One learner step. Pure: (state, batch) -> (state, metrics). jit it with networks and config bound."""
+def sgd_step(networks: DMPONetworks, config: DMPOConfig, state: TrainState, batch: Batch,
+             mirror: MirrorSpec | None = None):
+    """One learner step. Pure: (state, batch) -> (state, metrics). jit it with networks, config and mirror bound."""
     opt = make_optimisers(config)
     key, k_sample = jax.random.split(state.key)
 
     def total_loss(params, duals):
-        parts, metrics = dmpo_losses(networks, config, params, duals, state.target_params, batch, k_sample)
+        parts, metrics = dmpo_losses(networks, config, params, duals, state.target_params, batch, k_sample, mirror)
         return parts["critic"] + parts["policy"] + parts["dual"], (parts, metrics)
 
     (_, (parts, metrics)), (g_params, g_duals) = jax.value_and_grad(total_loss, argnums=(0, 1), has_aux=True)(
@@ -217,10 +225,11 @@ def sgd_step(networks: DMPONetworks, config: DMPOConfig, state: TrainState, batc
     return new_state, metrics
 
 
-def sgd_steps(networks: DMPONetworks, config: DMPOConfig, state: TrainState, batches: Batch):
+def sgd_steps(networks: DMPONetworks, config: DMPOConfig, state: TrainState, batches: Batch,
+              mirror: MirrorSpec | None = None):
     """``len(batches)`` learner steps in one call: ``sgd_step`` scanned over batches stacked on a leading axis.
     Pure; returns (state, metrics averaged over the steps). The same updates as calling ``sgd_step`` in a loop."""
-    state, metrics = jax.lax.scan(functools.partial(sgd_step, networks, config), state, batches)
+    state, metrics = jax.lax.scan(functools.partial(sgd_step, networks, config, mirror=mirror), state, batches)
     return state, chunk_metrics(metrics)
 
 
@@ -256,32 +265,36 @@ _JITTED_STEPS: dict = {}
 _JITTED_MULTI_STEPS: dict = {}
 
 
-def jitted_sgd_steps(networks: DMPONetworks, config: DMPOConfig):
+def jitted_sgd_steps(networks: DMPONetworks, config: DMPOConfig, mirror: MirrorSpec | None = None):
     """``jax.jit(sgd_steps)``, shared like :func:`jitted_sgd_step` (it compiles once per number of steps)."""
-    key = (config, networks.spec.key(), networks.action_dim)
+    key = (config, networks.spec.key(), networks.action_dim, mirror.key() if mirror is not None else None)
     if key not in _JITTED_MULTI_STEPS:
-        _JITTED_MULTI_STEPS[key] = jax.jit(functools.partial(sgd_steps, networks, config), donate_argnums=0)
+        _JITTED_MULTI_STEPS[key] = jax.jit(functools.partial(sgd_steps, networks, config, mirror=mirror),
+                                           donate_argnums=0)
     return _JITTED_MULTI_STEPS[key]
 
 
-def jitted_sgd_step(networks: DMPONetworks, config: DMPOConfig):
+def jitted_sgd_step(networks: DMPONetworks, config: DMPOConfig, mirror: MirrorSpec | None = None):
     """``jax.jit(sgd_step)`` for these networks and config, shared by learners built alike (compiling it costs
     seconds to a minute on a small CPU; tests and restarts build many learners). The state is donated so XLA
     updates parameters and optimiser moments in place."""
-    key = (config, networks.spec.key(), networks.action_dim)
+    key = (config, networks.spec.key(), networks.action_dim, mirror.key() if mirror is not None else None)
     if key not in _JITTED_STEPS:
-        _JITTED_STEPS[key] = jax.jit(functools.partial(sgd_step, networks, config), donate_argnums=0)
+        _JITTED_STEPS[key] = jax.jit(functools.partial(sgd_step, networks, config, mirror=mirror), donate_argnums=0)
     return _JITTED_STEPS[key]
 
 
 class DMPOLearner:
     """Owns the train state. ``step`` runs the jitted ``sgd_step``; ``get_weights`` hands actors their part."""
 
-    def __init__(self, networks: DMPONetworks, config: DMPOConfig, seed: int):
+    def __init__(self, networks: DMPONetworks, config: DMPOConfig, seed: int, mirror: MirrorSpec | None = None):
+        if config.mirror_probability > 0 and mirror is None:
+            raise ConfigError("mirror_probability", config.mirror_probability,
+                              "0 for an environment without a left-right mirror (the OP3 court has one)")
         self.networks, self.config = networks, config
         self._state = init_state(networks, config, jax.random.PRNGKey(seed))
-        self._step = jitted_sgd_step(networks, config)
-        self._steps = jitted_sgd_steps(networks, config)
+        self._step = jitted_sgd_step(networks, config, mirror)
+        self._steps = jitted_sgd_steps(networks, config, mirror)
         # XLA on CPU runs convolutions inside a loop (the scan of ``sgd_steps``) about ten times slower than the
         # same convolutions outside one (vision learner, batch 32: ~1 s of CPU per step against ~0.1 s; unrolling
         # the scan restores the speed but compiles for minutes). So on CPU an image learner takes its chunk of
