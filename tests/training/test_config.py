@@ -2,6 +2,7 @@
 
 import argparse
 import json
+from pathlib import Path
 
 import pytest
 
@@ -86,3 +87,14 @@ def test_train_command_precedence_defaults_file_flags(tmp_path):
     config = train.resolve_config(parser.parse_args(["--config", str(path), "--seed", "3"]))
     assert (config.train.steps, config.train.seed, config.dmpo.batch_size) == (5000, 3, 64)
     assert config.replay == RunConfig().replay
+
+
+@pytest.mark.parametrize("preset", sorted((Path(__file__).resolve().parents[2] / "experiments").glob("*.json")),
+                         ids=lambda p: p.name)
+def test_every_shipped_preset_loads(preset):
+    """A preset with a misspelt or retired field would fail only when someone starts a long run with it."""
+    config, data = RunConfig.load(preset), json.loads(preset.read_text())
+    for section, fields in data.items():  # every field the preset sets is the value the run gets
+        for name, value in fields.items():
+            got = getattr(getattr(config, section), name)
+            assert (list(got) if isinstance(got, tuple) else got) == value, f"{section}.{name}"
