@@ -67,7 +67,8 @@ def test_tiny_study_trains_once_evaluates_every_point_in_both_contexts_and_resta
 
     # A restart finds everything trained and evaluated: no new checkpoint, no new evaluation summary.
     def files():
-        return sorted(p.name for p in (run / "eval").glob("*.json")), sorted(p.name for p in (run / "checkpoints").iterdir())
+        evaluations = sorted(p.name for p in (run / "eval").glob("*.json"))
+        return evaluations, sorted(p.name for p in (run / "checkpoints").iterdir())
 
     before = files()
     assert study.main(["--figures-only", *args]) == 0

@@ -148,7 +148,8 @@ def test_the_learner_trains_on_the_reflected_batch():
 
     s = SafeActionPipeline(JOINT_LOWER, JOINT_UPPER, WALK_READY, 0.64).scaler
     spec = court_mirror("blind", 5, False, s.lower, s.upper, s.center)
-    identity = dataclasses.replace(spec, vectors=(("proprio", np.arange(262, dtype=np.int32), np.ones(262, np.float32)),),
+    same = ("proprio", np.arange(262, dtype=np.int32), np.ones(262, np.float32))
+    identity = dataclasses.replace(spec, vectors=(same,),
                                    action_index=np.arange(20, dtype=np.int32), action_sign=np.ones(20, np.float32))
     space = gymnasium.spaces.Dict({"proprio": gymnasium.spaces.Box(-np.inf, np.inf, (262,), np.float32)})
     actions = gymnasium.spaces.Box(-1, 1, (20,), np.float32)

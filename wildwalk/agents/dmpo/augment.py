@@ -1,4 +1,6 @@
-"""Random-shift image augmentation for the learner (DrQ: Kostrikov, Yarats, Fergus 2021; DrQ-v2).
+"""The learner's augmentations: random image shifts (DrQ) and left-right reflected transitions (mirror).
+
+Random shift (DrQ: Kostrikov, Yarats, Fergus 2021; DrQ-v2).
 
 Each sample's images are padded by replicating their border pixels and cropped back at a random offset of up to
 ``pad`` pixels in each direction: a translation of a few pixels that leaves what the image shows unchanged. Trained
@@ -10,6 +12,11 @@ learner augments; actors see the camera image as it is.
 Written here rather than taken from a library because it is a dozen lines of jnp on the learner's own uint8 layout
 (``(B, ..., H, W, C)``), inside the jitted step; the image libraries for JAX (dm_pix, augmax) either shift the whole
 batch by one offset or work on float images only.
+
+Mirror (DUP: Abdolhosseini et al. 2019): a share of the batch's transitions replaced by their left-right
+reflections, which the environment describes as plain arrays (``wildwalk.types.MirrorSpec``; the OP3 court's in
+``wildwalk.task.mirror``): index-and-sign maps of flat vectors, image keys flipped along their width, actions mapped
+through joint targets. Also hand-written: it is a gather and a where per key.
 """
 
 from __future__ import annotations
@@ -18,6 +25,8 @@ from collections.abc import Mapping
 
 import jax
 import jax.numpy as jnp
+
+from wildwalk.types import MirrorSpec
 
 
 def random_shift(images: jax.Array, offsets: jax.Array, pad: int) -> jax.Array:
@@ -62,7 +71,7 @@ def mirror_images(images: jax.Array, flip: jax.Array) -> jax.Array:
     return jnp.where(flip.reshape(shape), jnp.flip(images, axis=-2), images)
 
 
-def mirror_actions(action: jax.Array, spec, flip: jax.Array) -> jax.Array:
+def mirror_actions(action: jax.Array, spec: MirrorSpec, flip: jax.Array) -> jax.Array:
     """(B, A) in [-1, 1] -> the actions that command the mirrored joint targets, rows where ``flip``.
 
     Actions scale piecewise linearly about a centre pose (0 ↦ centre, ±1 ↦ the range ends), and the OP3's centre
@@ -78,9 +87,10 @@ def mirror_actions(action: jax.Array, spec, flip: jax.Array) -> jax.Array:
 
 
 def mirror_transitions(observation: Mapping[str, jax.Array], action: jax.Array,
-                       next_observation: Mapping[str, jax.Array], spec, key: jax.Array, probability: float):
-    """Each sample of a batch reflected (o, a, o' together) with ``probability``; ``spec`` a
-    :class:`wildwalk.types.MirrorSpec`. Returns (observation, action, next_observation)."""
+                       next_observation: Mapping[str, jax.Array], spec: MirrorSpec, key: jax.Array,
+                       probability: float):
+    """Each sample of a batch reflected (o, a, o' together) with ``probability``.
+    Returns (observation, action, next_observation)."""
     flip = jax.random.bernoulli(key, probability, (action.shape[0],))
 
     def reflect(obs):
