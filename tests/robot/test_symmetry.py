@@ -84,3 +84,15 @@ def test_a_mirrored_start_with_mirrored_targets_evolves_as_the_mirror_image():
     assert np.allclose(b.sensordata[accel.adr[0]:accel.adr[0] + 3],
                        POLAR_MIRROR_SIGN * a.sensordata[accel.adr[0]:accel.adr[0] + 3], atol=0.3)
     assert np.allclose(b.qpos[:3], M @ a.qpos[:3], atol=5e-3)
+
+
+def test_robotis_own_symmetric_motions_are_their_own_mirror_images():
+    """The get-up pages were decoded from the real robot's motion file (ROBOTIS' joint convention, not the model's):
+    those symmetric motions map onto themselves under the table, so it holds for the real OP3's joint angles too
+    (hip pitch is ±1.93 rad in page 122: a wrong sign would be off by nearly 4 rad)."""
+    from wildwalk.robot.motions import PAGES
+
+    for page in (9, 122, 123):
+        for keyframe in PAGES[page].keyframes:
+            q = np.array(keyframe.pose)
+            assert np.max(np.abs(mirror_joints(q) - q)) < 0.1, (page, keyframe)
