@@ -5,7 +5,8 @@ left and right limbs swap, and every joint angle changes sign except the head's 
 model's axes: a rotation by θ about axis a reflects to a rotation by −θ about M·a. Each limb joint's partner turns
 about +M·a (pitch joints: opposite y axes on the two sides; roll and yaw: the same x or z axis), so its angle is
 −θ; the head's pan (z) is its own partner with M·a = a (−θ), its tilt (y) with M·a = −a (+θ).
-tests/robot/test_symmetry.py checks this against the MuJoCo model's joint axes, limits and by physics.
+tests/robot/test_symmetry.py checks this against the MuJoCo model's joint axes and limits, by physics, and
+against ROBOTIS' own symmetric get-up pages (decoded from the real robot's motion file: its joint convention).
 
 Vectors measured in the torso frame reflect as polar vectors (accelerometer, gravity, velocity: y flips) or as
 axial ones (gyro: rotation rates about x and z flip, about y stays).
