@@ -84,6 +84,7 @@ def test_a_mirrored_start_with_mirrored_targets_evolves_as_the_mirror_image():
     assert np.allclose(b.sensordata[accel.adr[0]:accel.adr[0] + 3],
                        POLAR_MIRROR_SIGN * a.sensordata[accel.adr[0]:accel.adr[0] + 3], atol=0.3)
     assert np.allclose(b.qpos[:3], M @ a.qpos[:3], atol=5e-3)
+    assert np.allclose(b.qpos[3:7], a.qpos[3:7] * [1, -1, 1, -1], atol=2e-2)  # the pose agent's quaternion rule
 
 
 def test_robotis_own_symmetric_motions_are_their_own_mirror_images():

@@ -119,15 +119,22 @@ def test_mirror_transitions_reflect_whole_samples_with_the_asked_share():
     assert np.array_equal(np.asarray(o["pixels"])[kept], np.asarray(obs["pixels"])[kept])
 
 
-def test_the_pose_agent_and_an_env_without_a_mirror_are_refused(tmp_path):
+def test_the_pose_agent_mirrors_only_in_a_symmetric_court_and_an_env_without_a_mirror_is_refused():
     import gymnasium
 
+    import wildwalk  # noqa: F401 — registers the court env
     from wildwalk.agents.dmpo.agent import DMPOAgent
     from wildwalk.agents.dmpo.config import DMPOConfig
 
-    s = SafeActionPipeline(JOINT_LOWER, JOINT_UPPER, WALK_READY, 0.64).scaler
+    open_court = gymnasium.make("wildwalk/OP3Court-v0", agent="pose", context="nominal").unwrapped
+    spec = open_court.mirror_spec()
+    keys = [k for k, _, _ in spec.vectors]
+    assert keys == ["proprio", "pose"] and spec.images == ()
+    _, index, sign = spec.vectors[1]
+    pose = np.array([0.3, 0.7, 0.25, 0.9, 0.1, 0.2, 0.3], np.float32)  # (x, y, z), (w, x, y, z)
+    assert np.allclose(sign * pose[index], [0.3, -0.7, 0.25, 0.9, -0.1, 0.2, -0.3])  # as the physics test reflects
     with pytest.raises(ConfigError, match="pose"):
-        court_mirror("pose", 5, False, s.lower, s.upper, s.center)
+        gymnasium.make("wildwalk/OP3Court-v0", agent="pose", context="extra-wall").unwrapped.mirror_spec()
     space = gymnasium.spaces.Dict({"proprio": gymnasium.spaces.Box(-1, 1, (3,))})
     with pytest.raises(ConfigError, match="mirror_probability"):
         DMPOAgent(DMPOConfig(mirror_probability=0.5, policy_hidden=(8,), critic_hidden=(8,)), space,

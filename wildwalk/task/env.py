@@ -242,8 +242,10 @@ class OP3CourtEnv(gymnasium.Env):
         from wildwalk.task.mirror import court_mirror
 
         scaler = self._actions.scaler
+        layout = getattr(getattr(self._sim, "world", None), "layout", None)  # PRIVILEGED: only the pose agent asks
+        symmetric = layout is not None and layout.extra_wall is None  # courts are centred on the origin
         return court_mirror(self.agent, self.config.history_length, self.config.clock_period_s > 0, scaler.lower,
-                            scaler.upper, scaler.center)
+                            scaler.upper, scaler.center, court_symmetric=symmetric)
 
     def render(self):
         """``rgb_array``: the newest egocentric camera frame (64×64×3 uint8); None without a render mode."""

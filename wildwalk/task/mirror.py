@@ -13,7 +13,9 @@ the gyro as an axial vector; the heading change (cos Δψ, sin Δψ) to (cos Δ�
 shifted by half a period, (sin φ, cos φ) ↦ (−sin φ, −cos φ), so the mirrored gait is the original one half a
 cycle later (the clock is an input with no physical effect, so any fixed shift is a valid transition; half a
 period is the one under which a symmetric gait maps onto itself). Camera frames flip left-right (the camera sits
-on the head's centre line). The pose agent's ground-truth court pose has no mirror here: refused.
+on the head's centre line). The pose agent's ground-truth court pose (position, quaternion) reflects about the
+court's centre line y = 0 — (x, −y, z), (w, −x, y, −z) — which is a valid reflection only in a court that is
+symmetric about that line (the open court; not one with the extra wall): elsewhere it is refused.
 """
 
 from __future__ import annotations
@@ -54,15 +56,23 @@ def proprio_mirror(history_length: int, clock: bool) -> tuple[np.ndarray, np.nda
     return np.concatenate(index).astype(np.int32), np.concatenate(sign).astype(np.float32)
 
 
+POSE_MIRROR_SIGN = np.array([1.0, -1.0, 1.0, 1.0, -1.0, 1.0, -1.0], np.float32)  # (x, y, z), (w, x, y, z)
+
+
 def court_mirror(agent: str, history_length: int, clock: bool, action_lower: np.ndarray,
-                 action_upper: np.ndarray, action_center: np.ndarray) -> MirrorSpec:
-    """The mirror of the OP3 court's transitions for ``agent``; the action maps as the env's scaler does it."""
-    if agent == "pose":
-        raise ConfigError("dmpo.mirror_probability", "> 0 with agent pose",
-                          "0 for the pose agent (its ground-truth court pose has no left-right mirror here)")
+                 action_upper: np.ndarray, action_center: np.ndarray, court_symmetric: bool = False) -> MirrorSpec:
+    """The mirror of the OP3 court's transitions for ``agent``; the action maps as the env's scaler does it.
+    ``court_symmetric``: the court is its own mirror image about y = 0 (needed for the pose agent only)."""
     index, sign = proprio_mirror(history_length, clock)
+    vectors = [("proprio", index, sign)]
+    if agent == "pose":
+        if not court_symmetric:
+            raise ConfigError("mirror_probability", "> 0 with agent pose in an asymmetric court",
+                              "0 for the pose agent unless the court is symmetric about its centre line (the open "
+                              "court): its ground-truth pose would reflect into a court that does not exist")
+        vectors.append(("pose", np.arange(POSE_MIRROR_SIGN.size, dtype=np.int32), POSE_MIRROR_SIGN))
     return MirrorSpec(
-        vectors=(("proprio", index, sign),),
+        vectors=tuple(vectors),
         images=("pixels",) if agent == "vision" else (),
         action_index=JOINT_MIRROR_INDEX.astype(np.int32),
         action_sign=JOINT_MIRROR_SIGN.astype(np.float32),
