@@ -7,20 +7,16 @@ runs are not on this machine.
 
 from __future__ import annotations
 
-import importlib.util
 import json
 import shutil
 import sys
 from pathlib import Path
 
-SCRIPT = Path(__file__).resolve().parents[2] / "scripts" / "redraw_docs.py"
+from tests.script_loader import load_script
 
 
 def load():
-    spec = importlib.util.spec_from_file_location("redraw_docs", SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_script("scripts/redraw_docs.py", "redraw_docs")
 
 
 def test_recorded_commands_become_report_only_redraws(tmp_path):

@@ -8,20 +8,14 @@ different seeds, a restart training again or evaluating twice — and only real 
 from __future__ import annotations
 
 import argparse
-import importlib.util
 import json
-from pathlib import Path
 
 from tests.eval.conftest import TINY_RUN
-
-SCRIPT = Path(__file__).resolve().parents[2] / "experiments" / "sim_study.py"
+from tests.script_loader import load_script
 
 
 def load_study():
-    spec = importlib.util.spec_from_file_location("sim_study", SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_script("experiments/sim_study.py", "sim_study")
 
 
 def test_evaluation_points_take_the_first_checkpoint_past_each_multiple():
