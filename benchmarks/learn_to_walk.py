@@ -344,7 +344,7 @@ def drive_run(args, run_dir: Path, steps: int, extra: list[str]) -> dict:
         result = report()
         if args.eval_checkpoints:
             result["checkpoint_evals"] = evaluate_checkpoints(run_dir, args.eval_checkpoints, args.eval_seed,
-                                                              args.max_falls_per_min)
+                                                              args.max_falls_per_min, args.eval_checkpoints_every)
             write(result, prefix)
         return result
     resume = (run_dir / "config.json").exists()
@@ -394,7 +394,7 @@ def drive_run(args, run_dir: Path, steps: int, extra: list[str]) -> dict:
         write(result, prefix)
     if args.eval_checkpoints:
         result["checkpoint_evals"] = evaluate_checkpoints(run_dir, args.eval_checkpoints, args.eval_seed,
-                                                          args.max_falls_per_min)
+                                                          args.max_falls_per_min, args.eval_checkpoints_every)
         write(result, prefix)
     print(summary_line(result))
     if result.get("final_eval"):
@@ -497,35 +497,50 @@ def plot_seeds(per_seed: dict[int, dict], summary: dict, path: Path, title: str)
 CHECKPOINT_EVALS = "checkpoint_evals.json"
 
 
-def evaluate_checkpoints(run_dir: Path, episodes: int, seed: int, max_falls_per_min: float) -> dict:
+def evaluate_checkpoints(run_dir: Path, episodes: int, seed: int, max_falls_per_min: float,
+                         every: int = 0) -> dict:
     """Every kept checkpoint of the run evaluated by ``wildwalk eval`` (``episodes`` nominal-court episodes from
     random starts, the policy's mean action, a robot no training actor used), cached in RUN/checkpoint_evals.json
     so that a checkpoint is evaluated once; and the first checkpoint that meets each walking criterion. This is
-    the milestone the periodic 2-episode evaluations only hint at."""
+    the milestone the periodic 2-episode evaluations only hint at. With ``every`` > 0, only the first checkpoint
+    past each multiple of ``every`` env steps (the same points on every seed and machine, however many
+    checkpoints the clock added): what docs/learning.md's 10-episode tables evaluate."""
+    from wildwalk.training.checkpoint import CheckpointDir, checkpoint_env_steps, first_past_each_multiple
+
     cache_path = run_dir / CHECKPOINT_EVALS
     cache = json.loads(cache_path.read_text()) if cache_path.exists() else {}
     key = f"{episodes}@{seed}"
     done = cache.setdefault(key, {})
-    for ckpt in sorted((run_dir / "checkpoints").glob("ckpt-*.msgpack")):
-        if ckpt.name in done:
+    if not (run_dir / "checkpoints").exists():
+        names = []
+    elif every > 0:
+        found = checkpoint_env_steps(CheckpointDir(run_dir / "checkpoints", keep=0))
+        names = [name for _, name in first_past_each_multiple(found, every, found[-1][0] if found else 0)]
+    else:
+        names = [p.name for p in CheckpointDir(run_dir / "checkpoints", keep=0).paths()]
+    wanted = set(names)
+    for name in names:
+        if name in done:
             continue
-        summary = final_eval(run_dir, episodes, seed, checkpoint=ckpt.name)
+        summary = final_eval(run_dir, episodes, seed, checkpoint=name)
         if summary is None:
             continue
-        done[ckpt.name] = {k: summary.get(k) for k in ("env_steps", "sgd_steps", "forward_speed_mean", "falls",
+        done[name] = {k: summary.get(k) for k in ("env_steps", "sgd_steps", "forward_speed_mean", "falls",
                                                        "falls_per_min", "episode_length_mean", "episodes")}
-        print(f"  {ckpt.name}: {done[ckpt.name]['env_steps']:,} env steps, "
+        print(f"  {name}: {done[name]['env_steps']:,} env steps, "
               f"{summary.get('forward_speed_mean', 0):.3f} m/s, {summary.get('falls_per_min', 0):.2f} falls/min",
               flush=True)
         cache_path.write_text(json.dumps(cache, indent=2, sort_keys=True) + "\n")
-    rows = sorted(done.values(), key=lambda r: r["env_steps"] or 0)
+    # only the checkpoints asked for: a cache filled with another selection must not move the milestone
+    rows = sorted((v for k, v in done.items() if k in wanted), key=lambda r: r["env_steps"] or 0)
     first = {}
     for name, v in THRESHOLDS.items():
         hit = next((r for r in rows if (r["forward_speed_mean"] or 0) >= v
                     and (r["falls_per_min"] or 0) <= max_falls_per_min), None)
         first[name] = None if hit is None else {"env_steps": hit["env_steps"], "forward_speed_mean":
                                                 hit["forward_speed_mean"], "falls_per_min": hit["falls_per_min"]}
-    return {"episodes": episodes, "seed": seed, "checkpoints": rows, "milestones": first}
+    return {"episodes": episodes, "seed": seed, "every_env_steps": every or None, "checkpoints": rows,
+            "milestones": first}
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -561,6 +576,9 @@ def main(argv: list[str] | None = None) -> int:
                         "episodes (`wildwalk eval --checkpoint`, cached) and report the first that walks; the "
                         "seed summary then uses these milestones (default 0: off; keep checkpoints with "
                         "--keep-checkpoints 0)")
+    p.add_argument("--eval-checkpoints-every", type=int, default=0, metavar="STEPS",
+                   help="with --eval-checkpoints: only the first checkpoint past each multiple of STEPS env steps "
+                        "(e.g. 10000 with --checkpoint-every-steps 10000; default 0: every kept checkpoint)")
     p.add_argument("--eval-seed", type=int, default=777, help="seed of those evaluations (default: 777)")
     args = p.parse_args(argv)
     try:
@@ -569,6 +587,8 @@ def main(argv: list[str] | None = None) -> int:
         p.error(str(exc))
     if args.seeds is not None and any(a == "--seed" or a.startswith("--seed=") for a in extra):
         p.error("--seeds sets each run's --seed: do not pass --seed after --")
+    if args.eval_checkpoints_every < 0:
+        p.error(f"--eval-checkpoints-every {args.eval_checkpoints_every}: env steps >= 0 (0: every checkpoint)")
     steps = args.steps or (1_000_000 if args.agent == "vision" else 300_000)
     if args.seeds is None:
         result = drive_run(args, args.run_dir, steps, extra)
@@ -585,7 +605,9 @@ def main(argv: list[str] | None = None) -> int:
         per_seed[seed] = drive_run(args, run_dir, steps, extra + ["--seed", str(seed)])
         summary = seeds_summary(per_seed)
         aggregate = {"agent": args.agent, "seeds": sorted(per_seed), "target_steps": steps,
-                     "criteria": {"checkpoint_eval_*": f"`wildwalk eval` of a kept checkpoint, {args.eval_checkpoints}"
+                     "criteria": {"checkpoint_eval_*": f"`wildwalk eval` of a kept checkpoint"
+                                  + (f" (the first past each {args.eval_checkpoints_every} env steps)"
+                                     if args.eval_checkpoints_every else "") + f", {args.eval_checkpoints}"
                                   f" nominal episodes, seed {args.eval_seed}: speed >= threshold, <= "
                                   f"{args.max_falls_per_min} falls/min" if args.eval_checkpoints else None,
                                   "other": "periodic evaluations during training (--eval-episodes each)"},

@@ -45,35 +45,17 @@ def wildwalk(*args: str) -> None:
 
 def checkpoint_steps(run_dir: Path) -> list[tuple[int, str]]:
     """(env steps, file name) of each checkpoint of the run, oldest first (none: [])."""
-    from wildwalk.training.checkpoint import CheckpointDir
+    from wildwalk.training.checkpoint import CheckpointDir, checkpoint_env_steps
 
     if not (run_dir / "checkpoints").exists():
         return []
-    out = []
-    directory = CheckpointDir(run_dir / "checkpoints", keep=0)
-    for path in directory.paths():
-        state, _ = directory.load(path.name)
-        out.append((int(state["counters"]["env_steps"]), path.name))
-    return out
+    return checkpoint_env_steps(CheckpointDir(run_dir / "checkpoints", keep=0))
 
 
 def trained_steps(run_dir: Path) -> int:
     """Env steps of the run's newest checkpoint (0 if none)."""
     found = checkpoint_steps(run_dir)
     return found[-1][0] if found else 0
-
-
-def evaluation_points(found: list[tuple[int, str]], every: int, total: int) -> list[tuple[int, str]]:
-    """The checkpoints to evaluate: for each multiple k·``every`` up to ``total``, the first checkpoint at or past
-    it and before the next multiple. ``wildwalk train --checkpoint-every-steps`` writes one just past each multiple
-    (a resumed or ``benchmarks/learn_to_walk.py`` run has extra checkpoints by time: those are skipped), so every
-    agent and seed is evaluated at the same env steps."""
-    points = []
-    for k in range(1, total // every + 1):
-        hit = next(((s, name) for s, name in found if k * every <= s < (k + 1) * every), None)
-        if hit is not None:
-            points.append(hit)
-    return points
 
 
 def evaluated(run_dir: Path, context: str, env_steps: int) -> bool:
@@ -90,13 +72,15 @@ def train_and_evaluate(run_dir: Path, agent: str, seed: int, args, extra: list[s
     extra wall. Training in one go (rather than stopping at each evaluation point) keeps the learner, its replay
     and its actors as a plain run has them, and a run started elsewhere (e.g. by learn_to_walk.py, linked in as
     ``runs/AGENT-seedK``) is evaluated the same way."""
+    from wildwalk.training.checkpoint import first_past_each_multiple
+
     every = max(1, args.steps // args.chunks)
     if trained_steps(run_dir) < args.steps:
         resume = ["--resume"] if (run_dir / "config.json").exists() else []
         wildwalk("train", "--run-dir", str(run_dir), *resume, "--agent", agent, "--seed", str(seed),
                  "--steps", str(args.steps), "--actors", str(actors), "--checkpoint-every-steps", str(every),
                  "--keep-checkpoints", "0", "--quiet", *extra)
-    for k, (steps, name) in enumerate(evaluation_points(checkpoint_steps(run_dir), every, args.steps), start=1):
+    for k, (steps, name) in enumerate(first_past_each_multiple(checkpoint_steps(run_dir), every, args.steps), start=1):
         for context in TEST_CONTEXTS:
             if not evaluated(run_dir, context, steps):
                 wildwalk("eval", "--run-dir", str(run_dir), "--context", context, "--checkpoint", name,

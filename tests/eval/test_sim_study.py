@@ -12,19 +12,11 @@ import json
 
 from tests.eval.conftest import TINY_RUN
 from tests.script_loader import load_script
+from wildwalk.training.checkpoint import first_past_each_multiple
 
 
 def load_study():
     return load_script("experiments/sim_study.py", "sim_study")
-
-
-def test_evaluation_points_take_the_first_checkpoint_past_each_multiple():
-    study = load_study()
-    found = [(50, "a"), (104, "b"), (130, "by-time"), (160, "c"), (203, "d"), (260, "e")]
-    assert study.evaluation_points(found, every=100, total=200) == [(104, "b"), (203, "d")]
-    # a multiple with no checkpoint in its bucket (a run stopped early) is left out, not filled from the next one
-    assert study.evaluation_points([(50, "a"), (230, "x")], every=100, total=300) == [(230, "x")]
-    assert study.evaluation_points([], every=100, total=300) == []
 
 
 def _flags_without(names: set[str]) -> list[str]:
@@ -50,7 +42,7 @@ def test_tiny_study_trains_once_evaluates_every_point_in_both_contexts_and_resta
     assert study.main(args) == 0
 
     run = out / "runs" / "blind-seed0"
-    points = study.evaluation_points(study.checkpoint_steps(run), 100, 200)
+    points = first_past_each_multiple(study.checkpoint_steps(run), 100, 200)
     assert [s // 100 for s, _ in points] == [1, 2]  # one checkpoint just past each evaluation point
     for context in study.TEST_CONTEXTS:
         summaries = [json.loads(p.read_text()) for p in (run / "eval").glob(f"{context}-*[0-9].json")]

@@ -8,7 +8,8 @@ import pytest
 
 from wildwalk.config import RunConfig
 from wildwalk.errors import ConfigError
-from wildwalk.training.checkpoint import CheckpointDir, CorruptCheckpointWarning
+from wildwalk.training.checkpoint import (CheckpointDir, CorruptCheckpointWarning, checkpoint_env_steps,
+                                         first_past_each_multiple)
 from wildwalk.training.inline import InlineRunner
 from wildwalk.training.metrics import MetricsLogger, read_metrics
 from wildwalk.training.progress import TrainingProgress
@@ -90,3 +91,17 @@ def test_checkpoints_by_env_steps_fall_at_every_multiple_whatever_the_clock(tmp_
     for k, multiple in enumerate((300, 600, 900)):
         assert multiple <= env_steps[k] < multiple + 200, env_steps
     assert env_steps[-1] == 1200
+
+
+def test_evaluation_points_are_the_first_checkpoint_past_each_multiple_of_env_steps(tmp_path):
+    ckpts = CheckpointDir(tmp_path, keep=0)
+    for sgd in (12, 26, 32, 40, 51, 65):  # env steps = 4 · sgd: 48, 104, 128, 160, 204, 260
+        ckpts.save(state(sgd), sgd)
+    found = checkpoint_env_steps(ckpts)
+    assert found == [(4 * s, f"ckpt-{s:010d}.msgpack") for s in (12, 26, 32, 40, 51, 65)]
+    # by env steps, not by the SGD steps in the name: 104 (sgd 26) and 204 (sgd 51), the later ones skipped
+    assert first_past_each_multiple(found, every=100, total=200) == [(104, "ckpt-0000000026.msgpack"),
+                                                                      (204, "ckpt-0000000051.msgpack")]
+    # a multiple with no checkpoint in its bucket (a run stopped early) is left out, not filled from the next one
+    assert first_past_each_multiple([(50, "a"), (230, "x")], every=100, total=300) == [(230, "x")]
+    assert first_past_each_multiple([], every=100, total=300) == []

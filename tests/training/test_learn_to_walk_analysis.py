@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import importlib.util
+import json
 from pathlib import Path
 
 import pytest
@@ -65,3 +66,31 @@ def test_seed_lists_parse(ltw):
     assert ltw.parse_seeds("3") == [0, 1, 2] and ltw.parse_seeds("4,7") == [4, 7] and ltw.parse_seeds(None) is None
     with pytest.raises(ValueError):
         ltw.parse_seeds("0")
+
+
+def test_checkpoint_milestones_evaluate_the_first_checkpoint_past_each_multiple_only(ltw, tmp_path):
+    """What the 10-episode milestone tables rest on: the same env-step points on every seed, each evaluated once,
+    and a cached evaluation of a checkpoint outside the selection never moving a milestone."""
+    from tests.eval.conftest import TINY_RUN
+    from wildwalk.cli import main
+    from wildwalk.training.checkpoint import CheckpointDir, checkpoint_env_steps
+
+    run = tmp_path / "run"
+    assert main(["train", "--run-dir", str(run), *TINY_RUN, "--checkpoint-every-steps", "50",
+                 "--keep-checkpoints", "0"]) == 0
+    found = checkpoint_env_steps(CheckpointDir(run / "checkpoints", keep=0))
+    assert len(found) >= 4  # past 50, 100, 150, 200 (and the closing one)
+    skipped = next(name for steps, name in found if 150 <= steps < 200)
+    cache = run / ltw.CHECKPOINT_EVALS
+    cache.write_text(json.dumps({"1@5": {skipped: {"env_steps": 150, "sgd_steps": 1, "forward_speed_mean": 9.0,
+                                                   "falls": 0, "falls_per_min": 0.0, "episode_length_mean": 40,
+                                                   "episodes": 1}}}))
+
+    result = ltw.evaluate_checkpoints(run, episodes=1, seed=5, max_falls_per_min=1.0, every=100)
+    assert [r["env_steps"] // 100 for r in result["checkpoints"]] == [1, 2]
+    assert result["milestones"]["walk_0.25"] is None  # the skipped checkpoint's 9 m/s is not a milestone
+    cached = json.loads(cache.read_text())["1@5"]
+    assert len(cached) == 3 and skipped in cached
+    mtime = cache.stat().st_mtime_ns
+    assert ltw.evaluate_checkpoints(run, episodes=1, seed=5, max_falls_per_min=1.0, every=100) == result
+    assert cache.stat().st_mtime_ns == mtime  # nothing evaluated twice

@@ -107,3 +107,28 @@ class CheckpointDir:
                 log.warning(message)
                 warnings.warn(message, CorruptCheckpointWarning, stacklevel=2)
         return None
+
+
+def checkpoint_env_steps(directory: CheckpointDir) -> list[tuple[int, str]]:
+    """(env steps, file name) of each checkpoint, oldest first. The file name counts SGD steps; what a learning
+    result is judged at is env steps, which only the checkpoint's counters hold."""
+    out = []
+    for path in directory.paths():
+        state, _ = directory.load(path.name)
+        out.append((int(state["counters"]["env_steps"]), path.name))
+    return out
+
+
+def first_past_each_multiple(found: list[tuple[int, str]], every: int, total: int) -> list[tuple[int, str]]:
+    """The checkpoints to evaluate: for each multiple k·``every`` up to ``total``, the first checkpoint at or past
+    it and before the next multiple (``found``: (env steps, name), oldest first). ``wildwalk train
+    --checkpoint-every-steps`` writes one just past each multiple; checkpoints written by time (a resumed run, or
+    one under load) are skipped, so every agent and seed is evaluated at the same env steps whatever the machine's
+    speed. A multiple with no checkpoint in its bucket (a run stopped early) is left out, not filled from the
+    next one."""
+    points = []
+    for k in range(1, total // every + 1):
+        hit = next(((s, name) for s, name in found if k * every <= s < (k + 1) * every), None)
+        if hit is not None:
+            points.append(hit)
+    return points
