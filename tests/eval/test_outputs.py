@@ -78,6 +78,21 @@ def test_per_robot_curves_show_downtime_as_gaps(tiny_run, tmp_path):
     _png(uptime_rewards(tmp_path / "repaired", tmp_path / "fig5_right.png", single_run=tiny_run))
 
 
+def test_learner_figure_draws_each_run_and_the_exact_sgd_ratio(tiny_run, tmp_path):
+    from wildwalk.cli import main
+    from wildwalk.eval.curves import learner_rows, plot_learner
+
+    rows = learner_rows(tiny_run)
+    assert rows and all(r["sgd_per_env_step"] == r["sgd_steps"] / r["env_steps"] for r in rows if r["env_steps"])
+    assert main(["plot", "--run-dir", str(tiny_run), "--out", str(tmp_path), "--compare", str(tiny_run)]) == 0
+    single, both = _png(tmp_path / "learner.png"), _png(tmp_path / "learner_compare.png")
+    assert not np.array_equal(single, both)  # the second run is drawn (in another colour) on the same axes
+    empty = tmp_path / "no-learner"
+    empty.mkdir()
+    (empty / "metrics.jsonl").write_text(json.dumps({"env_steps": 5, "episode_return": 1.0, "eval": False}) + "\n")
+    assert plot_learner([empty], tmp_path / "none.png") is None and not (tmp_path / "none.png").exists()
+
+
 def test_video_shows_both_views(tiny_run, tmp_path):
     info = record_video(tiny_run, tmp_path / "policy.mp4", context="extra-wall", max_steps=15)
     assert info["episode_length"] == 15 and info["frames"] == 16  # the reset frame and one per step
@@ -98,7 +113,7 @@ def test_report_embeds_figures_table_and_video(tiny_run):
 
     page = build_report(tiny_run, video_steps=10).read_text()
     embedded = dict(re.findall(r'data-file="([^"]+)" src="data:[a-z]+/[a-z0-9]+;base64,([^"]+)"', page))
-    expected = {"plots/return_vs_env_steps.png", "plots/return_vs_experiment_time.png",
+    expected = {"plots/return_vs_env_steps.png", "plots/return_vs_experiment_time.png", "plots/learner.png",
                 "report/fig5_rewards_per_robot.png", "report/fig5_reward_vs_uptime.png",
                 "report/fig3_trajectories.png", "report/fig6_wall_reaction.png", "videos/policy.mp4"}
     assert expected <= set(embedded)

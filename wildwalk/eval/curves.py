@@ -4,7 +4,8 @@ and the two pieces every figure of :mod:`wildwalk.eval.figures` shares: a headle
 Two figures, as the paper draws them: episode return against environment steps, and against experiment time
 (the env's ``experiment_time`` — which on the OP3 court includes stand-ups and pauses — or, for envs without an
 experiment clock, the run's training time). Training episodes are shown raw and smoothed; evaluation episodes
-(mean action) as markers.
+(mean action) as markers. A third shows the learner's own metrics (:func:`plot_learner`), which can be compared
+across runs.
 """
 
 from __future__ import annotations
@@ -75,4 +76,66 @@ def plot_run(run_dir: Path, out: Path | None = None, window: int = 20) -> list[P
         fig.savefig(path, dpi=100)
         plt.close(fig)
         written.append(path)
+    learner = plot_learner([run_dir], out / "learner.png")
+    if learner is not None:
+        written.append(learner)
     return written
+
+
+# What each panel of the learner figure shows, and why it is there: the metrics that told a stalled run from a
+# learning one before any evaluation did (a critic that scores every sampled action alike leaves MPO's E-step
+# nothing to prefer: its temperature falls and the Q values stop rising, while the losses look healthy).
+LEARNER_PANELS = (
+    ("q_mean", "Q of the E-step's sampled actions", "linear"),
+    ("temperature", "E-step temperature (spread of Q over sampled actions)", "log"),
+    ("kl_mean", "KL of the policy mean per update (dotted: bound)", "log"),
+    ("policy_std", "policy std (mean over action dims)", "linear"),
+    ("critic_loss", "critic loss (cross-entropy)", "linear"),
+    ("sgd_per_env_step", "SGD steps per env step (cumulative)", "linear"),
+)
+
+
+def learner_rows(run_dir: Path) -> list[dict]:
+    """The learner's rows of a run's metrics.jsonl, with the cumulative SGD-to-env-step ratio added."""
+    rows = [dict(r) for r in read_metrics(Path(run_dir) / "metrics.jsonl")
+            if r.get("learner") and r.get("env_steps") is not None]
+    for r in rows:
+        if r.get("sgd_steps") is not None and r["env_steps"] > 0:
+            r["sgd_per_env_step"] = r["sgd_steps"] / r["env_steps"]
+    return rows
+
+
+def plot_learner(run_dirs: list[Path], out: Path, window: int = 20) -> Path | None:
+    """One figure of the learner's health against env steps for one or more runs (overlaid, to compare a stalled
+    run with a learning one); None when no run has learner rows yet."""
+    runs = [(Path(d), learner_rows(d)) for d in run_dirs]
+    runs = [(d, rows) for d, rows in runs if rows]
+    if not runs:
+        return None
+    plt = pyplot()
+    fig, axes = plt.subplots(2, 3, figsize=(13, 6.5), sharex=True)
+    for ax, (key, title, scale) in zip(axes.flat, LEARNER_PANELS):
+        for i, (run_dir, rows) in enumerate(runs):
+            have = [r for r in rows if r.get(key) is not None and np.isfinite(r[key])]
+            if not have:
+                continue
+            x = np.array([r["env_steps"] for r in have])
+            y = np.array([r[key] for r in have], dtype=np.float64)
+            if scale == "log":
+                y = np.maximum(y, 1e-12)
+            ax.plot(x, smooth(y, window), color=f"C{i}", label=run_dir.name if len(runs) == 1 else
+                    f"{run_dir.parent.name}/{run_dir.name}")
+            if key == "kl_mean" and have[-1].get("kl_mean_bound") is not None:
+                ax.axhline(have[-1]["kl_mean_bound"], color=f"C{i}", ls=":", lw=1)
+        ax.set_yscale(scale)
+        ax.set_title(title, fontsize=9)
+        ax.grid(alpha=0.3)
+    for ax in axes[-1]:
+        ax.set_xlabel("environment steps")
+    axes.flat[0].legend(fontsize=7, loc="best")
+    fig.suptitle(f"learner (trailing mean of {window} log rows)", fontsize=10)
+    fig.tight_layout()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=100)
+    plt.close(fig)
+    return out

@@ -78,13 +78,16 @@ def build_report(run_dir: Path, out: Path | None = None, episodes: int = 2, seed
     from wildwalk.eval.prior_section import prior_html  # "" for a run that started from nothing
 
     sections.append(prior_html(run_dir))
-    curves = plot_run(run_dir)
-    curves.append(distributed_rewards(run_dir, fig_dir / "fig5_rewards_per_robot.png"))
-    curves.append(uptime_rewards(run_dir, fig_dir / "fig5_reward_vs_uptime.png"))
-    captions = ["Episode return against environment steps.", "Episode return against experiment time.",
-                "Training-episode returns per robot (Figure 5 left).", "Return against each robot's uptime "
-                "(Figure 5 right)."]
-    sections.append("<h2>Learning curves</h2>" + "".join(_figure(p, run_dir, c) for p, c in zip(curves, captions)))
+    captions = {"return_vs_env_steps.png": "Episode return against environment steps.",
+                "return_vs_experiment_time.png": "Episode return against experiment time.",
+                "learner.png": "The learner's metrics against environment steps (a critic that scores all sampled "
+                               "actions alike shows as a falling E-step temperature and a flat Q)."}
+    figures = [(path, captions[path.name]) for path in plot_run(run_dir)]
+    figures.append((distributed_rewards(run_dir, fig_dir / "fig5_rewards_per_robot.png"),
+                    "Training-episode returns per robot (Figure 5 left)."))
+    figures.append((uptime_rewards(run_dir, fig_dir / "fig5_reward_vs_uptime.png"),
+                    "Return against each robot's uptime (Figure 5 right)."))
+    sections.append("<h2>Learning curves</h2>" + "".join(_figure(p, run_dir, c) for p, c in figures))
     sections.append("<h2>Evaluation (Table 2)</h2><p>Mean action; mean ± std over episodes; speed, distance, falls "
                     "and wall contacts from the simulator's true state (privileged, for evaluation only). JSON: "
                     f"<code>{html.escape(str(table_json.relative_to(run_dir)))}</code>.</p>" + _table_html(table))
