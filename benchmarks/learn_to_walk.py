@@ -511,13 +511,12 @@ def evaluate_checkpoints(run_dir: Path, episodes: int, seed: int, max_falls_per_
     cache = json.loads(cache_path.read_text()) if cache_path.exists() else {}
     key = f"{episodes}@{seed}"
     done = cache.setdefault(key, {})
-    if not (run_dir / "checkpoints").exists():
-        names = []
-    elif every > 0:
-        found = checkpoint_env_steps(CheckpointDir(run_dir / "checkpoints", keep=0))
+    folder = run_dir / "checkpoints"
+    if every > 0:
+        found = checkpoint_env_steps(folder)
         names = [name for _, name in first_past_each_multiple(found, every, found[-1][0] if found else 0)]
-    else:
-        names = [p.name for p in CheckpointDir(run_dir / "checkpoints", keep=0).paths()]
+    else:  # every kept checkpoint, by name: no need to open them
+        names = [p.name for p in CheckpointDir(folder, keep=0).paths()] if folder.is_dir() else []
     wanted = set(names)
     for name in names:
         if name in done:

@@ -43,18 +43,11 @@ def wildwalk(*args: str) -> None:
     subprocess.run(cmd, check=True)
 
 
-def checkpoint_steps(run_dir: Path) -> list[tuple[int, str]]:
-    """(env steps, file name) of each checkpoint of the run, oldest first (none: [])."""
-    from wildwalk.training.checkpoint import CheckpointDir, checkpoint_env_steps
-
-    if not (run_dir / "checkpoints").exists():
-        return []
-    return checkpoint_env_steps(CheckpointDir(run_dir / "checkpoints", keep=0))
-
-
 def trained_steps(run_dir: Path) -> int:
     """Env steps of the run's newest checkpoint (0 if none)."""
-    found = checkpoint_steps(run_dir)
+    from wildwalk.training.checkpoint import checkpoint_env_steps
+
+    found = checkpoint_env_steps(run_dir / "checkpoints")
     return found[-1][0] if found else 0
 
 
@@ -72,7 +65,7 @@ def train_and_evaluate(run_dir: Path, agent: str, seed: int, args, extra: list[s
     extra wall. Training in one go (rather than stopping at each evaluation point) keeps the learner, its replay
     and its actors as a plain run has them, and a run started elsewhere (e.g. by learn_to_walk.py, linked in as
     ``runs/AGENT-seedK``) is evaluated the same way."""
-    from wildwalk.training.checkpoint import first_past_each_multiple
+    from wildwalk.training.checkpoint import checkpoint_env_steps, first_past_each_multiple
 
     every = max(1, args.steps // args.chunks)
     if trained_steps(run_dir) < args.steps:
@@ -80,7 +73,8 @@ def train_and_evaluate(run_dir: Path, agent: str, seed: int, args, extra: list[s
         wildwalk("train", "--run-dir", str(run_dir), *resume, "--agent", agent, "--seed", str(seed),
                  "--steps", str(args.steps), "--actors", str(actors), "--checkpoint-every-steps", str(every),
                  "--keep-checkpoints", "0", "--quiet", *extra)
-    for k, (steps, name) in enumerate(first_past_each_multiple(checkpoint_steps(run_dir), every, args.steps), start=1):
+    for k, (steps, name) in enumerate(first_past_each_multiple(checkpoint_env_steps(run_dir / "checkpoints"), every,
+                                                              args.steps), start=1):
         for context in TEST_CONTEXTS:
             if not evaluated(run_dir, context, steps):
                 wildwalk("eval", "--run-dir", str(run_dir), "--context", context, "--checkpoint", name,

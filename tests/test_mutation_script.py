@@ -3,20 +3,16 @@ and reported as stalled, so that the script can resume it; one that keeps writin
 
 from __future__ import annotations
 
-import importlib.util
 import os
 import sys
 import time
 from pathlib import Path
 
-SCRIPT = Path(__file__).resolve().parent.parent / "scripts" / "mutation.py"
+from tests.script_loader import load_script
 
 
 def _script():
-    spec = importlib.util.spec_from_file_location("wildwalk_mutation_script", SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_script("scripts/mutation.py", "wildwalk_mutation_script")
 
 
 def test_a_silent_run_is_killed_with_its_children_and_a_busy_or_finished_one_is_not(tmp_path):

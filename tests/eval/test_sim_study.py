@@ -12,7 +12,7 @@ import json
 
 from tests.eval.conftest import TINY_RUN
 from tests.script_loader import load_script
-from wildwalk.training.checkpoint import first_past_each_multiple
+from wildwalk.training.checkpoint import checkpoint_env_steps, first_past_each_multiple
 
 
 def load_study():
@@ -42,7 +42,7 @@ def test_tiny_study_trains_once_evaluates_every_point_in_both_contexts_and_resta
     assert study.main(args) == 0
 
     run = out / "runs" / "blind-seed0"
-    points = first_past_each_multiple(study.checkpoint_steps(run), 100, 200)
+    points = first_past_each_multiple(checkpoint_env_steps(run / "checkpoints"), 100, 200)
     assert [s // 100 for s, _ in points] == [1, 2]  # one checkpoint just past each evaluation point
     for context in study.TEST_CONTEXTS:
         summaries = [json.loads(p.read_text()) for p in (run / "eval").glob(f"{context}-*[0-9].json")]

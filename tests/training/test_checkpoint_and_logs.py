@@ -97,7 +97,7 @@ def test_evaluation_points_are_the_first_checkpoint_past_each_multiple_of_env_st
     ckpts = CheckpointDir(tmp_path, keep=0)
     for sgd in (12, 26, 32, 40, 51, 65):  # env steps = 4 · sgd: 48, 104, 128, 160, 204, 260
         ckpts.save(state(sgd), sgd)
-    found = checkpoint_env_steps(ckpts)
+    found = checkpoint_env_steps(tmp_path)
     assert found == [(4 * s, f"ckpt-{s:010d}.msgpack") for s in (12, 26, 32, 40, 51, 65)]
     # by env steps, not by the SGD steps in the name: 104 (sgd 26) and 204 (sgd 51), the later ones skipped
     assert first_past_each_multiple(found, every=100, total=200) == [(104, "ckpt-0000000026.msgpack"),
@@ -105,3 +105,4 @@ def test_evaluation_points_are_the_first_checkpoint_past_each_multiple_of_env_st
     # a multiple with no checkpoint in its bucket (a run stopped early) is left out, not filled from the next one
     assert first_past_each_multiple([(50, "a"), (230, "x")], every=100, total=300) == [(230, "x")]
     assert first_past_each_multiple([], every=100, total=300) == []
+    assert checkpoint_env_steps(tmp_path / "none") == [] and not (tmp_path / "none").exists()

@@ -2,21 +2,16 @@
 
 from __future__ import annotations
 
-import importlib.util
 import json
-from pathlib import Path
 
 import pytest
 
-SCRIPT = Path(__file__).resolve().parents[2] / "benchmarks" / "learn_to_walk.py"
+from tests.script_loader import load_script
 
 
 @pytest.fixture(scope="module")
 def ltw():
-    spec = importlib.util.spec_from_file_location("learn_to_walk", SCRIPT)
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_script("benchmarks/learn_to_walk.py", "learn_to_walk")
 
 
 def _episode(actor, t, steps, eval_=False):
@@ -73,12 +68,12 @@ def test_checkpoint_milestones_evaluate_the_first_checkpoint_past_each_multiple_
     and a cached evaluation of a checkpoint outside the selection never moving a milestone."""
     from tests.eval.conftest import TINY_RUN
     from wildwalk.cli import main
-    from wildwalk.training.checkpoint import CheckpointDir, checkpoint_env_steps
+    from wildwalk.training.checkpoint import checkpoint_env_steps
 
     run = tmp_path / "run"
     assert main(["train", "--run-dir", str(run), *TINY_RUN, "--checkpoint-every-steps", "50",
                  "--keep-checkpoints", "0"]) == 0
-    found = checkpoint_env_steps(CheckpointDir(run / "checkpoints", keep=0))
+    found = checkpoint_env_steps(run / "checkpoints")
     assert len(found) >= 4  # past 50, 100, 150, 200 (and the closing one)
     skipped = next(name for steps, name in found if 150 <= steps < 200)
     cache = run / ltw.CHECKPOINT_EVALS

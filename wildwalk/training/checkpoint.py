@@ -109,9 +109,13 @@ class CheckpointDir:
         return None
 
 
-def checkpoint_env_steps(directory: CheckpointDir) -> list[tuple[int, str]]:
-    """(env steps, file name) of each checkpoint, oldest first. The file name counts SGD steps; what a learning
-    result is judged at is env steps, which only the checkpoint's counters hold."""
+def checkpoint_env_steps(folder: str | os.PathLike) -> list[tuple[int, str]]:
+    """(env steps, file name) of each checkpoint in ``folder`` (RUN/checkpoints), oldest first; none if the folder
+    does not exist (it is not created: this only reads). The file name counts SGD steps; what a learning result is
+    judged at is env steps, which only the checkpoint's counters hold."""
+    if not Path(folder).is_dir():
+        return []
+    directory = CheckpointDir(folder, keep=0)
     out = []
     for path in directory.paths():
         state, _ = directory.load(path.name)
