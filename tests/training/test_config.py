@@ -98,3 +98,55 @@ def test_every_shipped_preset_loads(preset):
         for name, value in fields.items():
             got = getattr(getattr(config, section), name)
             assert (list(got) if isinstance(got, tuple) else got) == value, f"{section}.{name}"
+
+
+def _resolve(*argv):
+    import argparse as ap
+
+    from wildwalk.commands import train
+
+    parser = ap.ArgumentParser()
+    train.add_arguments(parser)
+    return train.resolve_config(parser.parse_args(list(argv)))
+
+
+@pytest.mark.parametrize("agent", ["blind", "pose", "vision"])
+def test_an_op3_run_without_config_starts_from_its_agents_reset_free_preset(agent):
+    """`wildwalk train --agent X` is the best measured reset-free recipe, not the paper's settings, which never
+    produced a reset-free walker; a flag still overrides any of it."""
+    from wildwalk.presets import preset
+
+    config = _resolve("--agent", agent)
+    assert config == RunConfig.from_dict(preset(agent))
+    paper = RunConfig()
+    assert config.task.reset_mode == "standup" and config.task.reset_turn == "random"  # reset-free, nothing privileged
+    assert config.task.clock_period_s == 0.6 != paper.task.clock_period_s
+    assert config.replay.actors_wait and config.replay.sgd_per_env_step >= 0.5 > paper.replay.sgd_per_env_step
+    assert (config.dmpo.init_policy_std, config.dmpo.epsilon_mean) == (0.1, 0.0625) != (
+        paper.dmpo.init_policy_std, paper.dmpo.epsilon_mean)
+    assert config.dmpo.mirror_probability == 0.5 and config.train.checkpoint_every_steps == 10_000
+    assert (config.dmpo.image_shift > 0) == (agent == "vision")
+    changed = _resolve("--agent", agent, "--sgd-per-env-step", "2", "--init-policy-std", "0.15")
+    assert (changed.replay.sgd_per_env_step, changed.dmpo.init_policy_std) == (2.0, 0.15)
+    assert changed.task == config.task
+
+
+def test_a_config_file_replaces_the_preset_and_paper_json_is_the_papers_settings():
+    root = Path(__file__).resolve().parents[2]
+    assert _resolve("--config", str(root / "experiments" / "paper.json")) == RunConfig()
+    blind = _resolve("--config", str(root / "experiments" / "paper.json"), "--agent", "blind")
+    assert blind.train.agent == "blind" and blind.dmpo == RunConfig().dmpo and blind.replay == RunConfig().replay
+
+
+def test_a_gymnasium_task_keeps_the_general_learners_defaults():
+    config = _resolve("--env", "gym:Pendulum-v1")
+    assert (config.dmpo, config.replay) == (RunConfig().dmpo, RunConfig().replay)
+
+
+def test_a_resumed_run_keeps_its_own_settings_not_the_preset(tmp_path):
+    run_dir = tmp_path / "run"
+    run_dir.mkdir()
+    _resolve("--config", str(Path(__file__).resolve().parents[2] / "experiments" / "paper.json"),
+             "--agent", "blind").save(run_dir / "config.json")
+    resumed = _resolve("--run-dir", str(run_dir), "--resume", "--agent", "blind")
+    assert resumed.dmpo == RunConfig().dmpo and resumed.task.clock_period_s == RunConfig().task.clock_period_s == 0

@@ -18,7 +18,6 @@ import platform
 import sys
 import time
 from collections.abc import Callable
-from pathlib import Path
 
 TARGETS = {  # the project's speed targets on the 2-core CPU machine: (key, comparison, value)
     "sim_steps_per_s_blind": (">=", 1000.0),
@@ -90,16 +89,14 @@ def sections(quick: bool) -> dict[str, Callable[[], dict]]:
     def train() -> dict:
         from wildwalk.training.bench import train_env_steps_per_s
 
-        # The reset-free presets as `wildwalk train --config` runs them (in a checkout; paper defaults elsewhere).
-        presets = Path(__file__).resolve().parents[2] / "experiments"
+        # `wildwalk train --agent X` as a user runs it: the agent's preset (wildwalk.presets), at its ratio.
         out = {}
-        for agent, name in (("blind", "blind_reset_free_e0625.json"), ("vision", "vision_reset_free.json")):
-            preset = presets / name
+        for agent in ("blind", "vision"):
             steps = (3000, 1500) if quick else (6000, 2000)
-            r = train_env_steps_per_s(agent, str(preset) if preset.exists() else None, *steps)
+            r = train_env_steps_per_s(agent, None, *steps)
             out[f"train_env_steps_per_s_{agent}"] = r["env_steps_per_s"]
             out[f"train_sgd_per_env_step_{agent}"] = r["sgd_per_env_step"]
-            out[f"train_preset_{agent}"] = preset.name if preset.exists() else "defaults"
+            out[f"train_preset_{agent}"] = f"wildwalk.presets:{agent}"
         return out
 
     return {"sim": sim, "learner": learner, "replay": replay, "gateway": gateway, "train": train}

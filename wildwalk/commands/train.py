@@ -1,7 +1,8 @@
 """``wildwalk train``: learn on one machine with no outside services (actors and learner in one process).
 
-Settings come from, in increasing precedence: the defaults, ``--config FILE`` (a config.json of another run, or
-any subset of its sections), the resumed run's own config.json (``--resume``), and flags — one per setting.
+Settings come from, in increasing precedence: the defaults (the paper's), the agent's preset on the OP3 court
+(:mod:`wildwalk.presets`) or instead ``--config FILE`` (a config.json of another run, or any subset of its
+sections, on top of the defaults), the resumed run's own config.json (``--resume``), and flags — one per setting.
 """
 
 from __future__ import annotations
@@ -11,7 +12,7 @@ import signal
 import time
 from pathlib import Path
 
-from wildwalk.config import RunConfig, add_config_arguments, apply_overrides, overrides_from_args
+from wildwalk.config import RunConfig, TrainConfig, add_config_arguments, apply_overrides, overrides_from_args
 from wildwalk.errors import WildwalkError
 
 
@@ -25,7 +26,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     parser.add_argument("--resume", action="store_true",
                         help="continue the run in --run-dir: replay from its episodes/, learner from its last checkpoint")
     parser.add_argument("--config", type=Path, default=None, metavar="FILE",
-                        help="a JSON config (sections train, replay, dmpo, task, sim); flags override it")
+                        help="a JSON config (sections train, replay, dmpo, task, sim) on top of the paper's defaults, "
+                             "instead of the agent's preset (wildwalk.presets; experiments/paper.json: the paper's "
+                             "settings); flags override it")
     parser.add_argument("--quiet", action="store_true", help="plain log lines instead of a live progress bar")
     add_config_arguments(parser)
     add_runner_arguments(parser)
@@ -66,7 +69,10 @@ def resolve_config(args: argparse.Namespace) -> RunConfig:
             raise WildwalkError(f"--config: {args.config} does not exist")
         config = RunConfig.load(args.config)
     else:
-        config = RunConfig()
+        from wildwalk.presets import starting_config
+
+        train = overrides_from_args(args).get("train", {})
+        config = starting_config(str(train.get("env", TrainConfig.env)), str(train.get("agent", TrainConfig.agent)))
     from wildwalk.training.prior_data import absolute_paths  # config.json names prior data wherever it is read
 
     return absolute_paths(apply_overrides(config, overrides_from_args(args)))
