@@ -494,48 +494,24 @@ def plot_seeds(per_seed: dict[int, dict], summary: dict, path: Path, title: str)
     plt.close(fig)
 
 
-CHECKPOINT_EVALS = "checkpoint_evals.json"
-
-
 def evaluate_checkpoints(run_dir: Path, episodes: int, seed: int, max_falls_per_min: float,
                          every: int = 0) -> dict:
-    """Every kept checkpoint of the run evaluated by ``wildwalk eval`` (``episodes`` nominal-court episodes from
-    random starts, the policy's mean action, a robot no training actor used), cached in RUN/checkpoint_evals.json
-    so that a checkpoint is evaluated once; and the first checkpoint that meets each walking criterion. This is
-    the milestone the periodic 2-episode evaluations only hint at. With ``every`` > 0, only the first checkpoint
-    past each multiple of ``every`` env steps (the same points on every seed and machine, however many
+    """Every kept checkpoint of the run evaluated by ``wildwalk eval``'s code (``episodes`` nominal-court episodes
+    from random starts, the policy's mean action, a robot no training actor used; cached in
+    RUN/checkpoint_evals.json, :mod:`wildwalk.eval.selection`), and the first checkpoint that meets each walking
+    criterion: the milestone the periodic 2-episode evaluations only hint at. With ``every`` > 0, only the first
+    checkpoint past each multiple of ``every`` env steps (the same points on every seed and machine, however many
     checkpoints the clock added): what docs/learning.md's 10-episode tables evaluate."""
-    from wildwalk.training.checkpoint import CheckpointDir, checkpoint_env_steps, first_past_each_multiple
+    from wildwalk.eval.selection import evaluate_checkpoints as evaluate_selected, first_meeting
 
-    cache_path = run_dir / CHECKPOINT_EVALS
-    cache = json.loads(cache_path.read_text()) if cache_path.exists() else {}
-    key = f"{episodes}@{seed}"
-    done = cache.setdefault(key, {})
-    folder = run_dir / "checkpoints"
-    if every > 0:
-        found = checkpoint_env_steps(folder)
-        names = [name for _, name in first_past_each_multiple(found, every, found[-1][0] if found else 0)]
-    else:  # every kept checkpoint, by name: no need to open them
-        names = [p.name for p in CheckpointDir(folder, keep=0).paths()] if folder.is_dir() else []
-    wanted = set(names)
-    for name in names:
-        if name in done:
-            continue
-        summary = final_eval(run_dir, episodes, seed, checkpoint=name)
-        if summary is None:
-            continue
-        done[name] = {k: summary.get(k) for k in ("env_steps", "sgd_steps", "forward_speed_mean", "falls",
-                                                       "falls_per_min", "episode_length_mean", "episodes")}
-        print(f"  {name}: {done[name]['env_steps']:,} env steps, "
-              f"{summary.get('forward_speed_mean', 0):.3f} m/s, {summary.get('falls_per_min', 0):.2f} falls/min",
-              flush=True)
-        cache_path.write_text(json.dumps(cache, indent=2, sort_keys=True) + "\n")
-    # only the checkpoints asked for: a cache filled with another selection must not move the milestone
-    rows = sorted((v for k, v in done.items() if k in wanted), key=lambda r: r["env_steps"] or 0)
+    def show(name: str, row: dict) -> None:
+        print(f"  {name}: {row['env_steps']:,} env steps, {row.get('forward_speed_mean') or 0:.3f} m/s, "
+              f"{row.get('falls_per_min') or 0:.2f} falls/min", flush=True)
+
+    rows = evaluate_selected(run_dir, episodes, seed, every=every, on_result=show)
     first = {}
     for name, v in THRESHOLDS.items():
-        hit = next((r for r in rows if (r["forward_speed_mean"] or 0) >= v
-                    and (r["falls_per_min"] or 0) <= max_falls_per_min), None)
+        hit = first_meeting(rows, v, max_falls_per_min)
         first[name] = None if hit is None else {"env_steps": hit["env_steps"], "forward_speed_mean":
                                                 hit["forward_speed_mean"], "falls_per_min": hit["falls_per_min"]}
     return {"episodes": episodes, "seed": seed, "every_env_steps": every or None, "checkpoints": rows,

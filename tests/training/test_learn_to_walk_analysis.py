@@ -68,6 +68,7 @@ def test_checkpoint_milestones_evaluate_the_first_checkpoint_past_each_multiple_
     and a cached evaluation of a checkpoint outside the selection never moving a milestone."""
     from tests.eval.conftest import TINY_RUN
     from wildwalk.cli import main
+    from wildwalk.eval.selection import CACHE_FILE
     from wildwalk.training.checkpoint import checkpoint_env_steps
 
     run = tmp_path / "run"
@@ -76,7 +77,7 @@ def test_checkpoint_milestones_evaluate_the_first_checkpoint_past_each_multiple_
     found = checkpoint_env_steps(run / "checkpoints")
     assert len(found) >= 4  # past 50, 100, 150, 200 (and the closing one)
     skipped = next(name for steps, name in found if 150 <= steps < 200)
-    cache = run / ltw.CHECKPOINT_EVALS
+    cache = run / CACHE_FILE
     cache.write_text(json.dumps({"1@5": {skipped: {"env_steps": 150, "sgd_steps": 1, "forward_speed_mean": 9.0,
                                                    "falls": 0, "falls_per_min": 0.0, "episode_length_mean": 40,
                                                    "episodes": 1}}}))

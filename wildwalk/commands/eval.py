@@ -23,6 +23,15 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                         help="evaluate this checkpoint of the run (a file name in RUN/checkpoints/) instead of the "
                              "newest: to pick a run's best policy by evaluation")
     parser.add_argument("--json", action="store_true", help="print one JSON object instead of a table")
+    parser.add_argument("--select", action="store_true",
+                        help="evaluate the run's checkpoints (every kept one, or the first past each multiple of "
+                             "--every env steps) and mark the best: the fastest at most --max-falls-per-min; each "
+                             "checkpoint is evaluated once per context, episodes and seed (RUN/checkpoint_evals.json). "
+                             "Export it with `wildwalk export --checkpoint FILE`")
+    parser.add_argument("--every", type=int, default=0, metavar="STEPS",
+                        help="with --select: only the first checkpoint past each multiple of STEPS env steps")
+    parser.add_argument("--max-falls-per-min", type=float, default=None, metavar="F",
+                        help="with --select: the most falls per minute the best may have (default: 1)")
     parser.add_argument("--all-contexts", action="store_true",
                         help="evaluate in every context (wildwalk.eval.contexts) and write Table 2 as "
                              "RUN/eval/table2.md and RUN/eval/table2.json")
@@ -30,6 +39,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 
 def run(args: argparse.Namespace) -> int:
     resolve_policy_source(args)
+    if args.select:
+        return _select(args)
     if args.all_contexts:
         from wildwalk.eval.table import evaluate_all_contexts, to_markdown
 
@@ -51,4 +62,47 @@ def run(args: argparse.Namespace) -> int:
     for key, value in summary.items():
         table.add_row(key, f"{value:.4g}" if isinstance(value, float) else str(value))
     Console().print(table)
+    return 0
+
+
+def _select(args: argparse.Namespace) -> int:
+    from wildwalk.errors import WildwalkError
+    from wildwalk.eval.selection import MAX_FALLS_PER_MIN, NOMINAL, best_checkpoint, evaluate_checkpoints
+
+    if args.checkpoint is not None or args.all_contexts:
+        raise WildwalkError("--select evaluates the run's checkpoints itself: drop --checkpoint / --all-contexts")
+    if args.every < 0:
+        raise WildwalkError(f"--every must be >= 0 env steps, got {args.every}")
+    bound = MAX_FALLS_PER_MIN if args.max_falls_per_min is None else args.max_falls_per_min
+    context = args.context or NOMINAL
+
+    def progress(name: str, row: dict) -> None:
+        if not args.json:
+            print(f"{name}: {row['env_steps']:,} env steps, {row.get('forward_speed_mean') or 0:.3f} m/s, "
+                  f"{row.get('falls_per_min') or 0:.2f} falls/min", flush=True)
+
+    rows = evaluate_checkpoints(args.run_dir, args.episodes, args.seed, args.every, context, on_result=progress)
+    if not rows:
+        raise WildwalkError(f"{args.run_dir / 'checkpoints'} holds no checkpoint to evaluate")
+    best = best_checkpoint(rows, bound)
+    if args.json:
+        print(json.dumps({"context": context, "episodes": args.episodes, "seed": args.seed, "every": args.every,
+                          "max_falls_per_min": bound, "checkpoints": rows, "best": best}, sort_keys=True))
+        return 0
+    from rich.console import Console
+    from rich.table import Table
+
+    table = Table(title=f"{args.run_dir}: {len(rows)} checkpoints, {args.episodes} episodes each, {context}, "
+                        f"seed {args.seed}")
+    for column in ("checkpoint", "env steps", "m/s", "falls/min", "episode length", ""):
+        table.add_column(column, justify="left" if column == "checkpoint" else "right")
+    for r in rows:
+        table.add_row(r["checkpoint"], f"{r['env_steps'] or 0:,}", f"{r.get('forward_speed_mean') or 0:.3f}",
+                      f"{r.get('falls_per_min') or 0:.2f}", f"{r.get('episode_length_mean') or 0:.0f}",
+                      "best" if best is not None and r["checkpoint"] == best["checkpoint"] else "")
+    console = Console()
+    console.print(table)
+    console.print(f"best (fastest at <= {bound:g} falls/min): "
+                  + (f"{best['checkpoint']} — export it with `wildwalk export --run-dir {args.run_dir} "
+                     f"--checkpoint {best['checkpoint']} --out DIR`" if best else "none"))
     return 0

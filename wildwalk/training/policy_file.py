@@ -82,8 +82,11 @@ def read_latest_policy(run_dir: Path, checkpoint: str | Path | None = None) -> S
     return StoredPolicy(data["actor_params"], counters, path, counters.get("sgd_steps", 0))
 
 
-def export_policy(run_dir: Path, out_dir: Path, evaluation: dict[str, Any] | None = None) -> dict[str, Any]:
-    """Write the acting part of ``run_dir``'s newest checkpoint, and its config, to ``out_dir``.
+def export_policy(run_dir: Path, out_dir: Path, evaluation: dict[str, Any] | None = None,
+                  checkpoint: str | None = None) -> dict[str, Any]:
+    """Write the acting part of ``run_dir``'s newest checkpoint (or of ``checkpoint``, a file of its
+    checkpoints/), and its config, to ``out_dir``. An ``evaluation`` that names another checkpoint is refused:
+    provenance must describe the parameters it ships with.
 
     The parameters are copied as the checkpoint holds them; whether they fit the networks of ``config.json`` is
     checked where a policy is built from them (:func:`wildwalk.builders.load_policy`), so export needs neither
@@ -94,9 +97,13 @@ def export_policy(run_dir: Path, out_dir: Path, evaluation: dict[str, Any] | Non
     config_path = run_dir / "config.json"
     if not config_path.exists():
         raise WildwalkError(f"{config_path} does not exist (is {run_dir} a run directory?)")
-    found = _checkpoint_policy(run_dir)
+    found = _checkpoint_policy(run_dir, checkpoint)
     if found is None:
         raise WildwalkError(f"{run_dir / 'checkpoints'} holds no readable checkpoint to export")
+    evaluated = (evaluation or {}).get("checkpoint")
+    if evaluated is not None and evaluated != found.path.name:
+        raise WildwalkError(f"the evaluation is of {evaluated}, not of {found.path.name}, the checkpoint exported "
+                            "(pass --checkpoint to export the one evaluated)")
     config = RunConfig.load(config_path)
     counters = found.counters
     source = {"run_dir": str(run_dir.resolve()), "checkpoint": found.path.name}
