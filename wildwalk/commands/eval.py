@@ -94,8 +94,9 @@ def _select(args: argparse.Namespace) -> int:
 
     table = Table(title=f"{args.run_dir}: {len(rows)} checkpoints, {args.episodes} episodes each, {context}, "
                         f"seed {args.seed}")
-    for column in ("checkpoint", "env steps", "m/s", "falls/min", "episode length", ""):
-        table.add_column(column, justify="left" if column == "checkpoint" else "right")
+    table.add_column("checkpoint", no_wrap=True, min_width=23)  # the name to pass on: never cut
+    for column in ("env steps", "m/s", "falls/min", "episode length", ""):
+        table.add_column(column, justify="right")
     for r in rows:
         table.add_row(r["checkpoint"], f"{r['env_steps'] or 0:,}", f"{r.get('forward_speed_mean') or 0:.3f}",
                       f"{r.get('falls_per_min') or 0:.2f}", f"{r.get('episode_length_mean') or 0:.0f}",
