@@ -16,8 +16,10 @@ court (``nominal``) and with the extra wall it never saw (``extra-wall``). Then:
 The script is restartable: a run continues where it stopped (``--resume``) and evaluations already made are
 skipped. A run trained elsewhere joins the study when linked as ``OUT/runs/AGENT-seedK`` (e.g. a
 ``benchmarks/learn_to_walk.py`` run with ``--checkpoint-every-steps`` dividing steps/chunks). Anything after
-``--`` is passed to every ``wildwalk train`` call (e.g. ``-- --config experiments/vision_reset_free.json``: every
-agent on the same reset-free protocol, ``--agent`` overriding the preset's).
+``--`` is passed to every ``wildwalk train`` call. Without a ``--config`` there, each agent starts from its own
+preset (``wildwalk/presets.py``: the same reward and reset-free protocol, but 1 SGD step per env step for pose and
+blind and 0.5 for vision); for the paper's comparison at one setting pass one file to all, e.g.
+``-- --config experiments/vision_reset_free.json`` (``--agent`` overriding the file's).
 
     python experiments/sim_study.py --out runs/study --steps 1000000 --seeds 3
     python experiments/sim_study.py --out /tmp/study --steps 2000 --chunks 2 --seeds 2 -- --min-replay-steps 200
