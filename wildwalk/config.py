@@ -321,9 +321,10 @@ def _field_comments(cls: type) -> dict[str, str]:
     return {m.group(1): m.group(2) for line in source.splitlines() if (m := pattern.match(line))}
 
 
-def add_config_arguments(parser: argparse.ArgumentParser) -> None:
+def add_config_arguments(parser: argparse.ArgumentParser, presets: dict[str, dict] | None = None) -> None:
     """One flag per config field, defaulting to "not given" so a config file or a resumed run's config.json keeps
-    its values unless a flag overrides them."""
+    its values unless a flag overrides them. ``presets`` (name -> sections, :mod:`wildwalk.presets`) add to each
+    help what a preset sets instead of the default, so ``--help`` tells what a run will really get."""
     flags = _flag_names()
     for section, cls in SECTIONS.items():
         if cls is None:
@@ -339,8 +340,20 @@ def add_config_arguments(parser: argparse.ArgumentParser) -> None:
                 default=argparse.SUPPRESS,
                 action="append" if f.metadata.get("repeatable") else "store",  # joined by overrides_from_args
                 metavar=f.name.upper(),
-                help=(comments.get(f.name, "") + f" (default: {getattr(defaults, f.name)!r})").strip().replace("%", "%%"),
+                help=(comments.get(f.name, "") + f" (default: {getattr(defaults, f.name)!r}"
+                      + _preset_note(presets, section, f.name) + ")").strip().replace("%", "%%"),
             )
+
+
+def _preset_note(presets: dict[str, dict] | None, section: str, name: str) -> str:
+    """"; preset blind, pose: 0.1" for the presets that set this field (the same value listed once)."""
+    by_value: dict[str, list[str]] = {}
+    if (section, name) == ("train", "agent"):  # each preset names its own agent: nothing to tell
+        return ""
+    for preset, sections in (presets or {}).items():
+        if name in sections.get(section, {}):
+            by_value.setdefault(repr(sections[section][name]), []).append(preset)
+    return "".join(f"; preset {', '.join(names)}: {value}" for value, names in by_value.items())
 
 
 def overrides_from_args(args: argparse.Namespace) -> dict[str, dict[str, str]]:

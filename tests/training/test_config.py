@@ -150,3 +150,16 @@ def test_a_resumed_run_keeps_its_own_settings_not_the_preset(tmp_path):
              "--agent", "blind").save(run_dir / "config.json")
     resumed = _resolve("--run-dir", str(run_dir), "--resume", "--agent", "blind")
     assert resumed.dmpo == RunConfig().dmpo and resumed.task.clock_period_s == RunConfig().task.clock_period_s == 0
+
+
+def test_train_help_tells_what_the_presets_set_instead_of_the_default():
+    import argparse as ap
+
+    from wildwalk.commands import train
+
+    parser = ap.ArgumentParser()
+    train.add_arguments(parser)
+    helps = {a.option_strings[0]: a.help for a in parser._actions if a.option_strings}
+    assert "default: 0.5; preset blind, pose, vision: 0.1" in helps["--init-policy-std"]
+    assert "preset blind, pose: 1.0; preset vision: 0.5" in helps["--sgd-per-env-step"]
+    assert "preset" not in helps["--batch-size"] and "preset" not in helps["--agent"]  # no preset changes them

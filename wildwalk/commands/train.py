@@ -30,7 +30,9 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
                              "instead of the agent's preset (wildwalk.presets; experiments/paper.json: the paper's "
                              "settings); flags override it")
     parser.add_argument("--quiet", action="store_true", help="plain log lines instead of a live progress bar")
-    add_config_arguments(parser)
+    from wildwalk.presets import PRESETS
+
+    add_config_arguments(parser, PRESETS)
     add_runner_arguments(parser)
 
 
