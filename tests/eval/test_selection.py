@@ -35,7 +35,7 @@ def run_with_checkpoints(tmp_path_factory):
     return run
 
 
-def test_select_evaluates_the_chosen_points_once_and_marks_the_best(run_with_checkpoints, capsys):
+def test_select_evaluates_the_chosen_points_once_and_marks_the_best(run_with_checkpoints, capsys, tmp_path):
     run = run_with_checkpoints
     found = checkpoint_env_steps(run / "checkpoints")
     argv = ["eval", "--run-dir", str(run), "--select", "--every", "100", "--episodes", "1", "--seed", "5", "--json"]
@@ -55,6 +55,14 @@ def test_select_evaluates_the_chosen_points_once_and_marks_the_best(run_with_che
     # another context is another evaluation, cached beside the nominal one
     assert main(argv[:-1] + ["--context", "extra-wall", "--json"]) == 0
     assert set(json.loads(cache.read_text())) == {"1@5", "extra-wall/1@5"}
+
+    # `wildwalk plot` draws what was evaluated (both series); a run with no evaluations gets no such figure
+    from wildwalk.eval.curves import plot_checkpoints
+
+    assert main(["plot", "--run-dir", str(run), "--out", str(tmp_path / "plots")]) == 0
+    png = tmp_path / "plots" / "checkpoints.png"
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n" and png.stat().st_size > 10_000
+    assert plot_checkpoints(tmp_path / "no-run", tmp_path / "none.png") is None and not (tmp_path / "none.png").exists()
 
 
 def test_export_writes_the_chosen_checkpoint_and_refuses_a_mismatched_evaluation(run_with_checkpoints, tmp_path,

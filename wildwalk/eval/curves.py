@@ -76,10 +76,56 @@ def plot_run(run_dir: Path, out: Path | None = None, window: int = 20) -> list[P
         fig.savefig(path, dpi=100)
         plt.close(fig)
         written.append(path)
-    learner = plot_learner([run_dir], out / "learner.png")
-    if learner is not None:
-        written.append(learner)
+    for extra in (plot_learner([run_dir], out / "learner.png"), plot_checkpoints(run_dir, out / "checkpoints.png")):
+        if extra is not None:
+            written.append(extra)
     return written
+
+
+FALLS_CLIP = 20.0  # falls/min drawn at most this high: a policy that falls every 3 s is simply "falling"
+
+
+def plot_checkpoints(run_dir: Path, out: Path) -> Path | None:
+    """Every checkpoint evaluation the run has cached (``wildwalk eval --select``): speed and falls per minute
+    against env steps, one series per (context, episodes, seed), the best of each (fastest at <= 1 fall/min)
+    starred. The swings between neighbouring checkpoints are the reason to pick by evaluation; this shows them.
+    None when nothing has been evaluated yet."""
+    import json
+
+    from wildwalk.eval.selection import CACHE_FILE, MAX_FALLS_PER_MIN, best_checkpoint
+
+    path = Path(run_dir) / CACHE_FILE
+    cache = json.loads(path.read_text()) if path.exists() else {}
+    series = [(key, sorted(rows.values(), key=lambda r: r.get("env_steps") or 0)) for key, rows in sorted(cache.items())
+              if rows]
+    if not series:
+        return None
+    plt = pyplot()
+    fig, (ax_v, ax_f) = plt.subplots(2, 1, figsize=(7, 5.5), sharex=True)
+    for i, (key, rows) in enumerate(series):
+        episodes, _, seed = key.rpartition("/")[2].partition("@")
+        context = key.rpartition("/")[0] or "nominal"
+        x = [r.get("env_steps") or 0 for r in rows]
+        ax_v.plot(x, [r.get("forward_speed_mean") or 0.0 for r in rows], "o-", color=f"C{i}", ms=4,
+                  label=f"{context}, {episodes} episodes, seed {seed}")
+        ax_f.plot(x, [min(r.get("falls_per_min") or 0.0, FALLS_CLIP) for r in rows], "o-", color=f"C{i}", ms=4)
+        best = best_checkpoint(rows)
+        if best is not None:
+            ax_v.plot(best.get("env_steps") or 0, best.get("forward_speed_mean") or 0.0, "*", color=f"C{i}", ms=14)
+    ax_f.axhline(MAX_FALLS_PER_MIN, color="grey", ls=":", lw=1)
+    ax_v.set_ylabel("true forward speed (m/s)")
+    ax_f.set_ylabel(f"falls per minute (clipped at {FALLS_CLIP:g})")
+    ax_f.set_xlabel("environment steps")
+    ax_v.set_title(f"{Path(run_dir).parent.name}/{Path(run_dir).name}: checkpoints by evaluation (star: fastest at <= {MAX_FALLS_PER_MIN:g} "
+                   "fall/min)", fontsize=9)
+    ax_v.legend(fontsize=7, loc="best")
+    for ax in (ax_v, ax_f):
+        ax.grid(alpha=0.3)
+    fig.tight_layout()
+    out.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(out, dpi=100)
+    plt.close(fig)
+    return out
 
 
 # What each panel of the learner figure shows, and why it is there: the metrics that told a stalled run from a

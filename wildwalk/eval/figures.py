@@ -140,11 +140,12 @@ def _training_rows(run_dir: Path) -> list[dict]:
 
 def downtime_gap(times: np.ndarray, gap_s: float | None = None) -> float:
     """Seconds between two episodes of one robot beyond which it counts as down: ``gap_s``, or ten typical
-    episode intervals (at least 30 s)."""
+    episode intervals (at least 30 s). Typical is the lower median: with an even number of intervals the mean of
+    the middle two would let one long downtime among few episodes raise the bar above itself."""
     if gap_s is not None:
         return float(gap_s)
     d = np.diff(times)
-    return max(30.0, 10.0 * float(np.median(d))) if len(d) else 30.0
+    return max(30.0, 10.0 * float(np.percentile(d, 50, method="lower"))) if len(d) else 30.0
 
 
 def robot_uptime(rows: list[dict], down: np.ndarray) -> np.ndarray:

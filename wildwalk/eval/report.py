@@ -81,7 +81,9 @@ def build_report(run_dir: Path, out: Path | None = None, episodes: int = 2, seed
     captions = {"return_vs_env_steps.png": "Episode return against environment steps.",
                 "return_vs_experiment_time.png": "Episode return against experiment time.",
                 "learner.png": "The learner's metrics against environment steps (a critic that scores all sampled "
-                               "actions alike shows as a falling E-step temperature and a flat Q)."}
+                               "actions alike shows as a falling E-step temperature and a flat Q).",
+                "checkpoints.png": "Every checkpoint evaluated so far (wildwalk eval --select): speed and falls per "
+                                   "minute; the star marks the fastest at <= 1 fall/min."}
     figures = [(path, captions[path.name]) for path in plot_run(run_dir)]
     figures.append((distributed_rewards(run_dir, fig_dir / "fig5_rewards_per_robot.png"),
                     "Training-episode returns per robot (Figure 5 left)."))
