@@ -347,9 +347,9 @@ def add_config_arguments(parser: argparse.ArgumentParser, presets: dict[str, dic
 
 def _preset_note(presets: dict[str, dict] | None, section: str, name: str) -> str:
     """"; preset blind, pose: 0.1" for the presets that set this field (the same value listed once)."""
-    by_value: dict[str, list[str]] = {}
     if (section, name) == ("train", "agent"):  # each preset names its own agent: nothing to tell
         return ""
+    by_value: dict[str, list[str]] = {}
     for preset, sections in (presets or {}).items():
         if name in sections.get(section, {}):
             by_value.setdefault(repr(sections[section][name]), []).append(preset)

@@ -92,7 +92,7 @@ def plot_checkpoints(run_dir: Path, out: Path) -> Path | None:
     None when nothing has been evaluated yet."""
     import json
 
-    from wildwalk.eval.selection import CACHE_FILE, MAX_FALLS_PER_MIN, best_checkpoint
+    from wildwalk.eval.selection import CACHE_FILE, MAX_FALLS_PER_MIN, best_checkpoint, parse_cache_key
 
     path = Path(run_dir) / CACHE_FILE
     cache = json.loads(path.read_text()) if path.exists() else {}
@@ -103,8 +103,7 @@ def plot_checkpoints(run_dir: Path, out: Path) -> Path | None:
     plt = pyplot()
     fig, (ax_v, ax_f) = plt.subplots(2, 1, figsize=(7, 5.5), sharex=True)
     for i, (key, rows) in enumerate(series):
-        episodes, _, seed = key.rpartition("/")[2].partition("@")
-        context = key.rpartition("/")[0] or "nominal"
+        context, episodes, seed = parse_cache_key(key)
         x = [r.get("env_steps") or 0 for r in rows]
         ax_v.plot(x, [r.get("forward_speed_mean") or 0.0 for r in rows], "o-", color=f"C{i}", ms=4,
                   label=f"{context}, {episodes} episodes, seed {seed}")

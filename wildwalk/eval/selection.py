@@ -32,6 +32,13 @@ def cache_key(context: str, episodes: int, seed: int) -> str:
     return f"{episodes}@{seed}" if context == NOMINAL else f"{context}/{episodes}@{seed}"
 
 
+def parse_cache_key(key: str) -> tuple[str, int, int]:
+    """(context, episodes, seed) of a :func:`cache_key`."""
+    context, _, rest = key.rpartition("/")
+    episodes, _, seed = rest.partition("@")
+    return context or NOMINAL, int(episodes), int(seed)
+
+
 def selected_checkpoints(run_dir: Path, every: int = 0) -> list[str]:
     """The checkpoint file names to evaluate: every kept one (``every`` 0) or the first past each multiple."""
     from wildwalk.training.checkpoint import CheckpointDir, checkpoint_env_steps, first_past_each_multiple
