@@ -69,14 +69,17 @@ def test_checkpoint_milestones_evaluate_the_first_checkpoint_past_each_multiple_
     from tests.eval.conftest import TINY_RUN
     from wildwalk.cli import main
     from wildwalk.eval.selection import CACHE_FILE
-    from wildwalk.training.checkpoint import checkpoint_env_steps
+    from wildwalk.training.checkpoint import checkpoint_env_steps, first_past_each_multiple
 
     run = tmp_path / "run"
-    assert main(["train", "--run-dir", str(run), *TINY_RUN, "--checkpoint-every-steps", "50",
+    assert main(["train", "--run-dir", str(run), *TINY_RUN, "--checkpoint-every-steps", "20",
                  "--keep-checkpoints", "0"]) == 0
     found = checkpoint_env_steps(run / "checkpoints")
-    assert len(found) >= 4  # past 50, 100, 150, 200 (and the closing one)
-    skipped = next(name for steps, name in found if 150 <= steps < 200)
+    assert len(found) >= 4
+    # Which checkpoints are first past 100 and 200 depends on when the actors got there (two of them, under load):
+    # the skipped one is the latest other checkpoint before 200 (normally the second of the 100 bucket).
+    selected = {name for _, name in first_past_each_multiple(found, 100, 200)}
+    skipped = [name for steps, name in found if steps < 200 and name not in selected][-1]
     cache = run / CACHE_FILE
     cache.write_text(json.dumps({"1@5": {skipped: {"env_steps": 150, "sgd_steps": 1, "forward_speed_mean": 9.0,
                                                    "falls": 0, "falls_per_min": 0.0, "episode_length_mean": 40,
