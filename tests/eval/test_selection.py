@@ -30,7 +30,7 @@ def test_the_best_is_the_fastest_that_stays_up_and_a_milestone_the_first():
 @pytest.fixture(scope="module")
 def run_with_checkpoints(tmp_path_factory):
     run = tmp_path_factory.mktemp("select") / "run"
-    assert main(["train", "--run-dir", str(run), *TINY_RUN, "--checkpoint-every-steps", "50",
+    assert main(["train", "--run-dir", str(run), *TINY_RUN, "--checkpoint-every-steps", "20",
                  "--keep-checkpoints", "0"]) == 0
     return run
 
