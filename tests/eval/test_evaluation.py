@@ -13,7 +13,7 @@ from wildwalk.cli import main
 from wildwalk.config import RunConfig
 from wildwalk.eval.contexts import EVAL_CONTEXTS, WALL_OFFSET, turning_side, wall_reaction_start
 from wildwalk.eval.evaluate import evaluate
-from wildwalk.eval.metrics import TrajectoryRecorder, read_trajectories, trajectory_summary
+from wildwalk.eval.metrics import Trajectory, TrajectoryRecorder, read_trajectories, trajectory_summary
 from wildwalk.eval.table import COLUMNS, cell
 from wildwalk.sim.arena import make_layout
 from wildwalk.sim.locations import get_context, get_location
@@ -73,6 +73,24 @@ def test_trajectory_metrics_follow_the_true_state():
     assert summary["wall_contacts"] == onsets
     assert summary["falls_per_minute"] == pytest.approx(falls / (steps * 0.05 / 60))
     assert summary["distance_mean"] == pytest.approx(np.mean([t.distance for t in trajectories]))
+    # a fall counts as at the wall only with a contact in the episode's last 1.5 s (30 steps at 20 Hz)
+    at_wall = sum(bool(t.fell and touch[-30:].any()) for t, touch in zip(trajectories, contacts))
+    assert summary["falls_at_wall"] == at_wall <= falls
+
+
+def test_a_fall_counts_as_at_the_wall_only_with_a_contact_just_before_it():
+    def trajectory(contact_steps, fell, steps=100):
+        contact = np.zeros(steps, bool)
+        contact[list(contact_steps)] = True
+        return Trajectory(xy=np.zeros((steps + 1, 2)), yaw=np.zeros(steps + 1), forward_speed=np.zeros(steps),
+                          wall_contact=contact, reward=np.zeros(steps), fell=fell, dt=0.05)
+
+    assert trajectory([95], fell=True).fell_at_wall(1.5)
+    assert trajectory([70], fell=True).fell_at_wall(1.5)  # 30 steps before the end: inside the window
+    assert not trajectory([69], fell=True).fell_at_wall(1.5)  # 31 steps before: a wall met long before
+    assert not trajectory([99], fell=False).fell_at_wall(1.5)  # touching at a time-limit end is not a fall
+    summary = trajectory_summary([trajectory([99], True), trajectory([10], True), trajectory([99], False)], falls=2)
+    assert summary["falls_at_wall"] == 1
 
 
 def test_evaluation_is_reproducible_with_a_seed(tiny_run):

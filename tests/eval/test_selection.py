@@ -44,6 +44,7 @@ def test_select_evaluates_the_chosen_points_once_and_marks_the_best(run_with_che
     steps = [r["env_steps"] for r in result["checkpoints"]]
     assert [s // 100 for s in steps] == [1, 2] and len(found) > len(steps)  # the first past 100 and past 200
     assert all(r["episodes"] == 1 and r["falls_per_min"] is not None for r in result["checkpoints"])
+    assert all(0 <= r["falls_at_wall"] <= r["falls"] for r in result["checkpoints"])
     steady = [r for r in result["checkpoints"] if r["falls_per_min"] <= 1.0]
     assert result["best"] == (max(steady, key=lambda r: r["forward_speed_mean"]) if steady else None)
 

@@ -95,11 +95,13 @@ def _select(args: argparse.Namespace) -> int:
     table = Table(title=f"{args.run_dir}: {len(rows)} checkpoints, {args.episodes} episodes each, {context}, "
                         f"seed {args.seed}")
     table.add_column("checkpoint", no_wrap=True, min_width=23)  # the name to pass on: never cut
-    for column in ("env steps", "m/s", "falls/min", "episode length", ""):
+    for column in ("env steps", "m/s", "falls/min", "falls at a wall", "episode length", ""):
         table.add_column(column, justify="right")
     for r in rows:
+        at_wall = r.get("falls_at_wall")  # absent from evaluations cached before it was counted
         table.add_row(r["checkpoint"], f"{r['env_steps'] or 0:,}", f"{r.get('forward_speed_mean') or 0:.3f}",
-                      f"{r.get('falls_per_min') or 0:.2f}", f"{r.get('episode_length_mean') or 0:.0f}",
+                      f"{r.get('falls_per_min') or 0:.2f}", "–" if at_wall is None else f"{at_wall}/{r.get('falls') or 0}",
+                      f"{r.get('episode_length_mean') or 0:.0f}",
                       "best" if best is not None and r["checkpoint"] == best["checkpoint"] else "")
     console = Console()
     console.print(table)

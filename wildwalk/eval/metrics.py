@@ -44,6 +44,11 @@ class Trajectory:
         c = np.asarray(self.wall_contact, bool)
         return np.flatnonzero(c & ~np.concatenate([[False], c[:-1]]))
 
+    def fell_at_wall(self, window_s: float) -> bool:
+        """Whether the episode ended in a fall with the robot touching a wall in its last ``window_s`` seconds."""
+        k = max(1, int(round(window_s / self.dt)))
+        return bool(self.fell and np.any(np.asarray(self.wall_contact, bool)[-k:]))
+
     @property
     def first_contact_xy(self) -> np.ndarray | None:
         onsets = self.contact_onsets
@@ -69,6 +74,11 @@ class Trajectory:
         return cls(xy=np.asarray(d["xy"], float).reshape(-1, 2), yaw=np.asarray(d["yaw"], float),
                    forward_speed=np.full(len(contact), np.nan), wall_contact=contact,
                    reward=np.full(len(contact), np.nan), fell=bool(d["fell"]), dt=float(d["dt"]))
+
+
+# A fall this soon after touching a wall is counted as a fall at the wall: about two steps of a 0.6 s gait cycle,
+# long enough for a push from the wall to tip the robot over, short enough not to blame a wall met long before.
+FALL_AT_WALL_WINDOW_S = 1.5
 
 
 class TrajectoryRecorder(gymnasium.Wrapper):
@@ -121,7 +131,9 @@ def trajectory_summary(trajectories: list[Trajectory], falls: int) -> dict[str, 
     """What the eval JSON adds to :func:`~wildwalk.training.evaluation.summarize` on the court: distance walked
     (path length, m), falls per minute of episode time (``falls`` is summarize's count, so both agree), wall
     contacts (onsets) per episode and per minute, the fraction of steps touching a wall, and the mean yaw rate
-    (rad/s, positive = left), which says on which side a wall tests the policy's reaction (Figure 6)."""
+    (rad/s, positive = left), which says on which side a wall tests the policy's reaction (Figure 6); and how many
+    falls came with a wall contact in their last FALL_AT_WALL_WINDOW_S — whether a blind walker falls from walking
+    or from meeting the walls it cannot see, which no reward-side number tells apart."""
     if not trajectories:
         return {}
     minutes = sum(t.duration_s for t in trajectories) / 60.0
@@ -137,6 +149,7 @@ def trajectory_summary(trajectories: list[Trajectory], falls: int) -> dict[str, 
         "wall_contacts_per_minute": float(contacts.sum() / minutes) if minutes > 0 else 0.0,
         "wall_contact_fraction": float(sum(int(t.wall_contact.sum()) for t in trajectories) / max(steps, 1)),
         "turn_rate_mean": float(np.mean([t.turn_rate for t in trajectories])),
+        "falls_at_wall": int(sum(t.fell_at_wall(FALL_AT_WALL_WINDOW_S) for t in trajectories)),
         "duration_s": float(minutes * 60.0),
     }
 

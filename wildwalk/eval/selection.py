@@ -23,8 +23,8 @@ NOMINAL = "nominal"
 # The walking criterion a chosen policy must meet (the milestones' and the shipped walker's): at most this many falls
 # per minute of evaluation episodes.
 MAX_FALLS_PER_MIN = 1.0
-ROW_FIELDS = ("env_steps", "sgd_steps", "forward_speed_mean", "falls", "falls_per_min", "episode_length_mean",
-              "episodes")
+ROW_FIELDS = ("env_steps", "sgd_steps", "forward_speed_mean", "falls", "falls_per_min", "falls_at_wall",
+              "episode_length_mean", "episodes")
 
 
 def cache_key(context: str, episodes: int, seed: int) -> str:
