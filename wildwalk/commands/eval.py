@@ -95,7 +95,7 @@ def _select(args: argparse.Namespace) -> int:
     table = Table(title=f"{args.run_dir}: {len(rows)} checkpoints, {args.episodes} episodes each, {context}, "
                         f"seed {args.seed}")
     table.add_column("checkpoint", no_wrap=True, min_width=23)  # the name to pass on: never cut
-    for column in ("env steps", "m/s", "falls/min", "falls at a wall", "episode length", ""):
+    for column in ("env steps", "m/s", "falls/min", "falls at a wall", "length", ""):
         table.add_column(column, justify="right")
     for r in rows:
         at_wall = r.get("falls_at_wall")  # absent from evaluations cached before it was counted
