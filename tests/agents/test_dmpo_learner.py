@@ -226,8 +226,11 @@ def test_an_image_learner_on_cpu_steps_its_chunks_one_call_at_a_time_with_the_sc
     state, scan_metrics = jitted_sgd_steps(scanned.learner.networks, cfg)(
         scanned.learner.state, _as_jax_batch(stack_batches(batches)))
     assert looped.learner.sgd_steps == int(state.steps) == 4
+    # XLA compiles the scan and the single step differently (float32 sums in another order, depending on the CPU's
+    # vector units), and Adam turns a near-zero gradient's rounding into up to a whole step: so parameters agree to
+    # a fifth of one Adam step (lr 1e-4), far below what a skipped, repeated or reordered batch would move them.
     for a, b in zip(jax.tree.leaves(state), jax.tree.leaves(looped.learner.state)):
-        np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=2e-5, atol=1e-6)
+        np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=2e-5, atol=2e-5)
     assert metrics.keys() == scan_metrics.keys()
     for k, v in scan_metrics.items():
         np.testing.assert_allclose(metrics[k], float(v), rtol=1e-4, atol=1e-6, err_msg=k)
