@@ -99,9 +99,9 @@ def _select(args: argparse.Namespace) -> int:
         table.add_column(column, justify="right")
     for r in rows:
         at_wall = r.get("falls_at_wall")  # absent from evaluations cached before it was counted
+        at_wall = "–" if at_wall is None else f"{at_wall}/{r.get('falls') or 0}"
         table.add_row(r["checkpoint"], f"{r['env_steps'] or 0:,}", f"{r.get('forward_speed_mean') or 0:.3f}",
-                      f"{r.get('falls_per_min') or 0:.2f}", "–" if at_wall is None else f"{at_wall}/{r.get('falls') or 0}",
-                      f"{r.get('episode_length_mean') or 0:.0f}",
+                      f"{r.get('falls_per_min') or 0:.2f}", at_wall, f"{r.get('episode_length_mean') or 0:.0f}",
                       "best" if best is not None and r["checkpoint"] == best["checkpoint"] else "")
     console = Console()
     console.print(table)
