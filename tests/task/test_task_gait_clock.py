@@ -63,4 +63,6 @@ def test_relabelling_from_proprio_knows_the_clock():
         inputs_from_proprio(proprio[:, :263], np.ones(3), 5, clock=True)
     with_clock = inputs_from_proprio(proprio, np.ones(3), 5, clock=True)
     without = inputs_from_proprio(proprio[:, :262], np.ones(3), 5)
-    assert np.array_equal(with_clock, without)  # the clock's numbers do not enter the reward
+    # the clock enters the reward's inputs only as the stepping term's sin φ, read off each step's observation
+    assert np.array_equal(with_clock[:, :-1], without[:, :-1])
+    assert np.array_equal(with_clock[:, -1], proprio[1:, 262]) and np.all(without[:, -1] == 0.0)

@@ -27,6 +27,7 @@ class TaskConfig:
                                         + w_upright · upright
                                         − w_turning · (1 − cos Δψ_500ms)
                                         − w_tilt_rate · (ω_x² + ω_y²)
+                                        + w_step · clip(sin φ_clock · Δz_feet / step_clearance, −1, 1)
                                         − fall_penalty on the step that terminates the episode
     See :mod:`wildwalk.task.reward` for why these weights.
     """
@@ -48,6 +49,10 @@ class TaskConfig:
     w_turning: float = 2.0  # × (1 − cos Δψ over 500 ms); spinning at 2 rad/s costs ≈ 0.92 per step
     # × the torso's squared roll-and-pitch rate (gyro x² + y², (rad/s)²): 0 is the paper's reward. See reward.py.
     w_tilt_rate: float = 0.0
+    # × how far the feet follow the gait clock: sin φ (φ the clock's phase) times the right sole's height above the
+    # left's, in units of step_clearance, clipped to ±1 (see reward.py). Needs the clock; 0 is the paper's reward.
+    w_step: float = 0.0
+    step_clearance: float = 0.03  # m: a foot this far above the other counts as a whole step
     # Velocity is paid only for motion made on its feet (see reward.velocity_gate): full weight while the lowest
     # sole point is ≥ stance_full_height below the torso (walk-ready: 0.245 m) and the torso within
     # gate_full_tilt of vertical, nothing at ≤ stance_zero_height (sitting: ≈ 0.12 m) or ≥ gate_zero_tilt (a dive).
@@ -114,11 +119,13 @@ class TaskConfig:
         for name in ("heading_window_s", "max_reward_speed", "velocity_window_s", "stance_full_height",
                      "stance_zero_height", "gate_full_tilt", "gate_zero_tilt", "standup_settle_s",
                      "standup_settle_gyro", "standup_check_s", "battery_change_every_s", "turn_max_deg",
-                     "turn_abort_inclination", "action_max_offset"):
+                     "turn_abort_inclination", "action_max_offset", "step_clearance"):
             positive(name)
         for name in ("w_velocity", "w_upright", "w_turning", "fall_penalty", "inter_episode_pause_s",
-                     "battery_change_s", "clock_period_s", "w_tilt_rate"):
+                     "battery_change_s", "clock_period_s", "w_tilt_rate", "w_step"):
             non_negative(name)
+        if self.w_step > 0 and self.clock_period_s == 0:
+            raise ConfigError("w_step", self.w_step, "0 without the gait clock (set clock_period_s > 0 to pay steps)")
         if not (isinstance(self.max_inclination, int | float) and 0 < self.max_inclination < math.pi / 2):
             raise ConfigError("max_inclination", self.max_inclination, "radians in (0, π/2)")
         if not (isinstance(self.standup_upright_inclination, int | float)

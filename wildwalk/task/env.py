@@ -36,7 +36,7 @@ controller and the next episode starts wherever the robot then is; ``"teleport"`
 new random standing pose instead. ``reset(seed=s)`` always starts a fresh experiment: robot re-seeded and placed
 anew, experiment clock at zero — so seeded resets are reproducible.
 
-``info`` keys: ``reward_terms`` (velocity, upright, turning, tilt_rate), ``step_arrays`` = {``reward_inputs``: the
+``info`` keys: ``reward_terms`` (velocity, upright, turning, tilt_rate, step), ``step_arrays`` = {``reward_inputs``: the
 float64 numbers the reward was computed from, which the actor stores so that the reward can be recomputed later},
 ``velocity_estimate`` (3,), ``heading_change``, ``inclination``, ``experiment_time``, ``sensor_fault`` (None or a
 reason: NaN / frozen / clock stalled — the episode is truncated and must not be learned from), after reset
@@ -225,10 +225,13 @@ class OP3CourtEnv(gymnasium.Env):
         # The env only measures; gate, window, clip, terms and fall penalty are all wildwalk.task.reward's.
         # One row of the reward's inputs, paid from and stored as it is: relabelling replays exactly these numbers.
         tilt_rate = reward_fns.roll_pitch_rate(clean.gyro)
+        clock_sin = (float(clock_features(self._steps, self.robot.control_dt, self.config.clock_period_s)[0])
+                     if self.config.clock_period_s > 0 else 0.0)  # the observation's own (float32) clock
         inputs = reward_inputs(float(velocity[0]), self._velocity.support_height, uz, delta, terminated,
-                               sensor_fault=fault is not None, tilt_rate=tilt_rate)
+                               sensor_fault=fault is not None, tilt_rate=tilt_rate,
+                               foot_height_difference=self._velocity.foot_height_difference, clock_sin=clock_sin)
         paid = self._reward.step(*(float(x) for x in inputs[:4]), terminated, sensor_fault=fault is not None,
-                                 tilt_rate=tilt_rate)
+                                 tilt_rate=tilt_rate, foot_height_difference=float(inputs[7]), clock_sin=clock_sin)
         reward, terms = paid.reward, paid.terms
         truncated = fault is not None or termination.truncated(self._steps, self.config)
         self._last_terminated = terminated

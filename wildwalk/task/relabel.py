@@ -35,41 +35,50 @@ from wildwalk.task.config import TaskConfig
 from wildwalk.task.reward import RewardFunction, roll_pitch_rate
 
 # The per-step numbers RewardFunction.step takes, in its argument order (the flags as 0.0 / 1.0). Files written
-# before ``tilt_rate`` was stored hold the first six: they relabel as long as the tilt-rate penalty is off.
+# before later columns were stored hold a prefix of them: they relabel as long as the terms those columns feed are
+# off (``_LATER_COLUMNS``: the columns added, oldest first, each with the TaskConfig weight that needs it).
 REWARD_INPUTS = ("forward_velocity", "support_height", "up_z", "heading_change", "terminated", "sensor_fault",
-                 "tilt_rate")
-INPUTS_BEFORE_TILT_RATE = 6
+                 "tilt_rate", "foot_height_difference", "clock_sin")
+_LATER_COLUMNS = ((6, "w_tilt_rate"), (7, "w_step"))  # (columns stored before it, the weight that needs it)
 EXTRA_KEY = "reward_inputs"  # the episode's extras member holding them: (T, len(REWARD_INPUTS)) float64
 
 # The TaskConfig fields the reward function reads: what relabelling recomputes (provenance lists the changed ones).
 REWARD_FIELDS = ("w_velocity", "max_reward_speed", "velocity_window_s", "w_upright", "w_turning", "fall_penalty",
                  "stance_full_height", "stance_zero_height", "gate_full_tilt", "gate_zero_tilt",
-                 "stance_gates_upright", "max_inclination", "w_tilt_rate")
+                 "stance_gates_upright", "max_inclination", "w_tilt_rate", "w_step", "step_clearance")
 # Fields that shape what was measured: a prior episode measured under other values cannot be paid as this run pays.
 MEASUREMENT_FIELDS = ("heading_window_s", "history_length")
 
 
 def reward_inputs(forward_velocity: float, support_height: float, up_z: float, heading_change: float,
-                  terminated: bool, sensor_fault: bool, tilt_rate: float = 0.0) -> np.ndarray:
+                  terminated: bool, sensor_fault: bool, tilt_rate: float = 0.0, foot_height_difference: float = 0.0,
+                  clock_sin: float = 0.0) -> np.ndarray:
     """One step's :data:`REWARD_INPUTS` as the float64 row the env reports and the episode file stores."""
     return np.array([forward_velocity, support_height, up_z, heading_change, float(terminated),
-                     float(sensor_fault), tilt_rate], dtype=np.float64)
+                     float(sensor_fault), tilt_rate, foot_height_difference, clock_sin], dtype=np.float64)
 
 
-def has_tilt_rate(inputs: np.ndarray) -> bool:
-    """Whether stored reward inputs include the tilt rate (files from before it was stored have six columns)."""
-    return np.ndim(inputs) == 2 and np.shape(inputs)[1] == len(REWARD_INPUTS)
+def missing_for(inputs: np.ndarray, config: TaskConfig) -> str | None:
+    """The weight that stored reward inputs with fewer columns than :data:`REWARD_INPUTS` cannot pay (None: they can
+    be paid under ``config`` exactly, the missing columns feeding only terms that are off)."""
+    columns = np.shape(inputs)[1] if np.ndim(inputs) == 2 else len(REWARD_INPUTS)
+    for stored_before, weight in _LATER_COLUMNS:
+        if columns <= stored_before and getattr(config, weight) != 0.0:
+            return weight
+    return None
 
 
 def relabel(inputs: np.ndarray, config: TaskConfig, control_dt: float = CONTROL_DT) -> np.ndarray:
-    """The (T,) float32 rewards one episode earns under ``config``, from its (T, 6) reward inputs, step by step
-    through a fresh :class:`RewardFunction` — the env's own reward code, velocity window and all."""
+    """The (T,) float32 rewards one episode earns under ``config``, from its (T, 9) reward inputs (or an older
+    file's first 6 or 7), step by step through a fresh :class:`RewardFunction` — the env's own reward code, velocity
+    window and all."""
     inputs = np.asarray(inputs, dtype=np.float64)
-    if inputs.ndim == 2 and inputs.shape[1] == INPUTS_BEFORE_TILT_RATE:
-        if config.w_tilt_rate != 0.0:
-            raise ValueError("reward inputs stored without the tilt rate cannot be paid with w_tilt_rate "
-                             f"{config.w_tilt_rate}; relabel from the proprio observation instead")
-        inputs = np.concatenate([inputs, np.zeros((len(inputs), 1))], axis=1)
+    if inputs.ndim == 2 and inputs.shape[1] in (6, 7):
+        weight = missing_for(inputs, config)
+        if weight is not None:
+            raise ValueError(f"reward inputs stored with {inputs.shape[1]} columns cannot be paid with {weight} "
+                             f"{getattr(config, weight)}; relabel from the proprio observation instead")
+        inputs = np.concatenate([inputs, np.zeros((len(inputs), len(REWARD_INPUTS) - inputs.shape[1]))], axis=1)
     if inputs.ndim != 2 or inputs.shape[1] != len(REWARD_INPUTS):
         raise ValueError(f"reward inputs must be (T, {len(REWARD_INPUTS)}), got shape {inputs.shape}")
     if not np.all(np.isfinite(inputs)):
@@ -77,19 +86,20 @@ def relabel(inputs: np.ndarray, config: TaskConfig, control_dt: float = CONTROL_
     reward = RewardFunction(config, control_dt)
     reward.reset()
     out = [reward.step(float(v), float(h), float(u), float(d), bool(t), sensor_fault=bool(f),
-                       tilt_rate=float(w)).reward
-           for v, h, u, d, t, f, w in inputs]
+                       tilt_rate=float(w), foot_height_difference=float(dz), clock_sin=float(c)).reward
+           for v, h, u, d, t, f, w, dz, c in inputs]
     return np.asarray(out, dtype=np.float32)
 
 
 def inputs_from_proprio(proprio: np.ndarray, discounts: np.ndarray, history_length: int,
                         clock: bool = False) -> np.ndarray:
-    """Approximate (T, 6) reward inputs of an episode from its (T + 1, P) proprio observations (module docstring,
+    """Approximate (T, 9) reward inputs of an episode from its (T + 1, P) proprio observations (module docstring,
     source 2). ``discounts`` give the termination flags; the episode must be valid (no sensor fault). ``clock``:
-    the observations end with the gait clock's two numbers (``task.clock_period_s`` > 0), which the reward ignores."""
+    the observations end with the gait clock's (sin, cos) (``task.clock_period_s`` > 0): the stepping term reads the
+    sin."""
     from wildwalk.task.attitude import tilt_matrix_of_gravity
     from wildwalk.task.history import newest_entries, proprio_layout, proprio_size
-    from wildwalk.task.velocity import LegKinematics, contact_point
+    from wildwalk.task.velocity import LegKinematics, contact_point, foot_height_difference
 
     proprio = np.asarray(proprio, dtype=np.float64)
     if proprio.ndim != 2 or proprio.shape[1] != proprio_size(history_length, clock):
@@ -106,5 +116,7 @@ def inputs_from_proprio(proprio: np.ndarray, discounts: np.ndarray, history_leng
         heading = math.atan2(float(cos_sin[t, 1]), float(cos_sin[t, 0]))
         rows.append(reward_inputs(float(velocity[t, 0]), height, float(-gravity[t, 2]), heading,
                                   terminated=float(discounts[t - 1]) == 0.0, sensor_fault=False,
-                                  tilt_rate=roll_pitch_rate(gyro[t])))
+                                  tilt_rate=roll_pitch_rate(gyro[t]),
+                                  foot_height_difference=foot_height_difference(points[t], kinematics.foot_of_point),
+                                  clock_sin=float(proprio[t, -2]) if clock else 0.0))
     return np.array(rows, dtype=np.float64).reshape(len(proprio) - 1, len(REWARD_INPUTS))

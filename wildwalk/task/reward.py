@@ -5,6 +5,7 @@ support height, gravity direction, heading change, the fall flag) into each step
       + w_upright  · clip((up_z − cos θ_max) / (1 − cos θ_max), 0, 1)   upright: 1 vertical, 0 at the threshold
       − w_turning  · (1 − cos Δψ_500ms)                               no turning: ≈ Δψ²/2, small turns ~free
       − w_tilt_rate · (ω_x² + ω_y²)                                   a steady torso: gyro roll and pitch rates
+      + w_step · clip(sin φ · Δz_feet / step_clearance, −1, 1)        stepping: the feet follow the gait clock
       − fall_penalty                                                  on the step that ends the episode by a fall
 
 Why the gate: the no-slip estimate measures how the legs move under the torso, which is the body's motion only
@@ -40,6 +41,20 @@ legged-locomotion rewards. Without it nothing in the reward tells a steady gait 
 a radian a second and falls a few seconds later: both are paid the same until the fall. Reset-free gaits learnt
 without it rock at 0.8-1.4 rad/s RMS about each axis (10-episode evaluations) and fall in every direction;
 the square leaves the small rates of a steady walk almost free (0.3 rad/s costs 0.09·w) and makes rocking dear.
+
+The stepping term (``TaskConfig.w_step``, off by default: not one of the paper's terms) pays the feet for taking
+turns with the gait clock (``clock_period_s``, an input of the policy): in the first half of each period the right
+foot should be the lifted one, in the second half the left. Δz_feet is the right sole's lowest point above the
+left's (forward kinematics of the measured joints in the heading frame, as for the support height), φ the clock's
+phase; sin φ · Δz_feet is positive while the lifted foot is the one the clock asks for, and a lift of
+``step_clearance`` (3 cm) counts in full. Standing on both feet earns 0, stepping in time up to ``w_step``, against
+the clock as much less. Why: without it reset-free agents stand for tens of thousands of env steps before stepping
+emerges, and the velocity term pays nothing for the step cycle that walking is built from until it
+carries the torso forward; this is the periodic, contact-phase reward that bipedal learning uses (Siekmann et al.
+2021, "Sim-to-Real Learning of All Common Bipedal Gaits via Periodic Reward Composition"), from the OP3's encoders
+and IMU only. It is mirror-invariant: the mirror swaps the feet (Δz → −Δz) and shifts the clock by half a period
+(sin φ → −sin φ), so a mirrored transition keeps its reward. Small against walking (0.1 at most, like the upright
+term; walking 0.25 m/s pays 0.75): stepping in place must not pay like walking.
 
 Why these weights (defaults in :class:`wildwalk.task.config.TaskConfig`):
 
@@ -81,12 +96,13 @@ from wildwalk.task.config import TaskConfig
 @dataclasses.dataclass(frozen=True)
 class RewardTerms:
     """The unweighted terms: velocity in m/s (clipped), upright in [0, 1], turning in [0, 2], tilt rate in
-    (rad/s)² (the squared roll-and-pitch rate)."""
+    (rad/s)² (the squared roll-and-pitch rate), step in [−1, 1] (the feet with the gait clock)."""
 
     velocity: float
     upright: float
     turning: float
     tilt_rate: float = 0.0
+    step: float = 0.0
 
 
 def velocity_term(forward_velocity: float, max_speed: float) -> float:
@@ -155,6 +171,13 @@ def tilt_rate_term(tilt_rate: float) -> float:
     return float(tilt_rate * tilt_rate) if math.isfinite(tilt_rate) else 0.0
 
 
+def step_term(foot_height_difference: float, clock_sin: float, clearance: float) -> float:
+    """clip(sin φ · Δz_feet / clearance, −1, 1): +1 while the clock's foot is lifted by ``clearance`` or more (the
+    right foot in the first half-period, sin φ > 0), −1 for the other foot; 0 for a non-finite reading."""
+    x = float(clock_sin) * float(foot_height_difference) / clearance
+    return float(min(max(x, -1.0), 1.0)) if math.isfinite(x) else 0.0
+
+
 def turning_term(heading_change: float) -> float:
     """1 − cos(heading change over the window): ≈ Δψ²/2, so small heading changes cost almost nothing."""
     return float(1.0 - math.cos(heading_change))
@@ -192,7 +215,8 @@ class RewardFunction:
         self._window.reset()
 
     def step(self, forward_velocity: float, support_height: float, up_z: float, heading_change: float,
-             terminated: bool, sensor_fault: bool = False, tilt_rate: float = 0.0) -> PaidReward:
+             terminated: bool, sensor_fault: bool = False, tilt_rate: float = 0.0,
+             foot_height_difference: float = 0.0, clock_sin: float = 0.0) -> PaidReward:
         """This step's reward.
 
         ``forward_velocity``: the no-slip estimate's forward component (m/s, heading frame); ``support_height``:
@@ -200,7 +224,8 @@ class RewardFunction:
         ``heading_change``: the gyro-integrated heading change over the heading window (rad); ``terminated``:
         this step ended the episode in a fall (the fall penalty is charged); ``sensor_fault``: the frame cannot be
         trusted, and nothing is paid (the episode is cut and never learned from); ``tilt_rate``: the gyro's roll and
-        pitch rate, √(ω_x² + ω_y²) in rad/s."""
+        pitch rate, √(ω_x² + ω_y²) in rad/s; ``foot_height_difference``: the right sole's lowest point above the
+        left's (m, heading frame); ``clock_sin``: sin of the gait clock's phase in this step's observation."""
         config = self.config
         tilt = math.acos(max(-1.0, min(1.0, up_z))) if math.isfinite(up_z) else math.inf
         gate = velocity_gate(support_height, tilt, config)
@@ -213,11 +238,13 @@ class RewardFunction:
             upright=upright,
             turning=turning_term(heading_change),
             tilt_rate=tilt_rate_term(tilt_rate),
+            step=step_term(foot_height_difference, clock_sin, config.step_clearance),
         )
         if sensor_fault:
             return PaidReward(0.0, terms, gate, window_speed, 0.0)
         reward = (config.w_velocity * terms.velocity + config.w_upright * terms.upright
-                  - config.w_turning * terms.turning - config.w_tilt_rate * terms.tilt_rate)
+                  - config.w_turning * terms.turning - config.w_tilt_rate * terms.tilt_rate
+                  + config.w_step * terms.step)
         penalty = float(config.fall_penalty) if terminated else 0.0
         return PaidReward(float(reward - penalty), terms, gate, window_speed, penalty)
 

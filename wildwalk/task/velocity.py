@@ -114,6 +114,13 @@ def contact_point(points: np.ndarray, prev_points: np.ndarray) -> int:
     return int(np.argmin(points[:, 2] + prev_points[:, 2]))
 
 
+def foot_height_difference(points: np.ndarray, foot_of_point: np.ndarray) -> float:
+    """Height of the right sole's lowest point above the left's (m) from heading-frame sole points: > 0 while the
+    right foot is lifted, < 0 while the left is."""
+    z = points[:, 2]
+    return float(z[foot_of_point == 1].min() - z[foot_of_point == 0].min())
+
+
 class VelocityEstimator:
     """Stateful no-slip velocity estimate over consecutive sensor frames (heading frame, m/s)."""
 
@@ -127,6 +134,9 @@ class VelocityEstimator:
         # How far the lowest sole point is below the torso (heading frame, m): ≈ 0.245 standing in walk-ready,
         # ≈ 0.12 or less sitting. The reward pays velocity only when the robot can be standing on that point.
         self.support_height = 0.0
+        # How far the right sole's lowest point is above the left's (heading frame, m; negative: the left is higher):
+        # which foot is lifted, for the reward's stepping term. 0 with both feet on the floor.
+        self.foot_height_difference = 0.0
 
     def points_in_heading_frame(self, frame: SensorFrame) -> np.ndarray:
         return self.kinematics.points_in_torso(frame.joint_pos) @ tilt_matrix(frame.orientation).T
@@ -136,6 +146,7 @@ class VelocityEstimator:
         self._prev_time = float(frame.time)
         self.velocity = np.zeros(3)
         self.support_height = float(-self._prev_points[:, 2].min())
+        self.foot_height_difference = foot_height_difference(self._prev_points, self.kinematics.foot_of_point)
 
     def update(self, frame: SensorFrame, heading_delta: float) -> np.ndarray:
         """Velocity over the step ending at ``frame``; ``heading_delta`` is the heading change over that step."""
@@ -143,6 +154,7 @@ class VelocityEstimator:
         if self._prev_points is None:
             self._prev_points, self._prev_time = points, float(frame.time)
             self.support_height = float(-points[:, 2].min())
+            self.foot_height_difference = foot_height_difference(points, self.kinematics.foot_of_point)
             return self.velocity.copy()
         dt = float(frame.time) - self._prev_time
         if not (0.0 < dt < 10 * self.nominal_dt):
@@ -151,5 +163,6 @@ class VelocityEstimator:
         self.stance_foot = int(self.kinematics.foot_of_point[contact])
         self.velocity = -(points[contact] - rot_z(-heading_delta) @ self._prev_points[contact]) / dt
         self.support_height = float(-points[contact, 2])
+        self.foot_height_difference = foot_height_difference(points, self.kinematics.foot_of_point)
         self._prev_points, self._prev_time = points, float(frame.time)
         return self.velocity.copy()

@@ -222,12 +222,12 @@ def relabelled(episode: Episode, config: RunConfig, path: Path) -> tuple[np.ndar
     stored) or ``stored`` (a ``gym:`` env's own reward, which no task setting changes)."""
     if config.train.env != "op3-court":
         return episode.rewards, "stored"
-    from wildwalk.task.relabel import EXTRA_KEY, has_tilt_rate, inputs_from_proprio, relabel
+    from wildwalk.task.relabel import EXTRA_KEY, inputs_from_proprio, missing_for, relabel
 
     try:
-        # Stored inputs from before the tilt rate was stored pay exactly only while its penalty is off.
+        # Stored inputs from before a later column was stored pay exactly only while the term it feeds is off.
         stored = episode.extras.get(EXTRA_KEY)
-        if stored is not None and (has_tilt_rate(stored) or config.task.w_tilt_rate == 0):
+        if stored is not None and missing_for(stored, config.task) is None:
             return relabel(stored, config.task), "exact"
         inputs = inputs_from_proprio(episode.observations["proprio"], episode.discounts, config.task.history_length,
                                      clock=config.task.clock_period_s > 0)
