@@ -49,18 +49,20 @@ def paired_episodes(run_dir: Path, lo: float, hi: float):
         with np.load(path) as data:
             info = json.loads(bytes(data["info"]).decode())
             stored[info.get("checkpoint")].append(data["obs.proprio"].copy())
-    for path in sorted((run_dir / "eval").glob("*.trajectories.json")):
+    used = defaultdict(int)  # checkpoint -> stored episodes already paired (records and files are both in time order)
+    for path in sorted((run_dir / "eval").glob("*.trajectories.json")):  # names carry the time: chronological
         record = json.loads(path.read_text())
-        if record.get("context") != "nominal" or not (lo <= (record.get("env_steps") or 0) < hi):
-            continue
         lengths = [len(e["wall_contact"]) for e in record["episodes"]]
         candidates = stored.get(record["checkpoint"], [])
-        # the same checkpoint may have been evaluated more than once: take the run of episodes whose lengths match
-        for start in range(len(candidates) - len(lengths) + 1):
+        # The same checkpoint may have been evaluated more than once (in any context): the first run of not yet
+        # paired episodes whose lengths match is this record's, and is then used up.
+        for start in range(used[record["checkpoint"]], len(candidates) - len(lengths) + 1):
             block = candidates[start:start + len(lengths)]
             if [len(p) - 1 for p in block] == lengths:
-                for proprio, episode in zip(block, record["episodes"]):
-                    yield proprio, np.asarray(episode["wall_contact"], bool), bool(episode["fell"])
+                used[record["checkpoint"]] = start + len(lengths)
+                if record.get("context") == "nominal" and lo <= (record.get("env_steps") or 0) < hi:
+                    for proprio, episode in zip(block, record["episodes"]):
+                        yield proprio, np.asarray(episode["wall_contact"], bool), bool(episode["fell"])
                 break
 
 

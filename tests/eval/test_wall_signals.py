@@ -22,7 +22,8 @@ def test_each_evaluation_episode_is_paired_with_its_own_stored_observations(ws, 
     from wildwalk.eval.evaluate import evaluate
 
     run = tmp_path / "run"
-    shutil.copytree(tiny_run, run)
+    # the shared run without what other tests evaluated (some of their records keep no episodes)
+    shutil.copytree(tiny_run, run, ignore=shutil.ignore_patterns("eval", "eval_episodes"))
     for seed in (1, 2):  # the same checkpoint twice: each record must find its own episodes
         evaluate(run, "nominal", 3, seed=seed)
     records = sorted((run / "eval").glob("*.trajectories.json"))
