@@ -32,6 +32,8 @@ from pathlib import Path
 
 import numpy as np
 
+from wildwalk.eval.curves import smooth
+from wildwalk.eval.metrics import read_trajectories
 from wildwalk.robot.base import JOINT_NAMES
 from wildwalk.task.history import newest_entries
 
@@ -51,8 +53,8 @@ def paired_episodes(run_dir: Path, lo: float, hi: float):
             stored[info.get("checkpoint")].append(data["obs.proprio"].copy())
     used = defaultdict(int)  # checkpoint -> stored episodes already paired (records and files are both in time order)
     for path in sorted((run_dir / "eval").glob("*.trajectories.json")):  # names carry the time: chronological
-        record = json.loads(path.read_text())
-        lengths = [len(e["wall_contact"]) for e in record["episodes"]]
+        record, trajectories = read_trajectories(path)
+        lengths = [len(t.wall_contact) for t in trajectories]
         candidates = stored.get(record["checkpoint"], [])
         # The same checkpoint may have been evaluated more than once (in any context): the first run of not yet
         # paired episodes whose lengths match is this record's, and is then used up.
@@ -61,34 +63,28 @@ def paired_episodes(run_dir: Path, lo: float, hi: float):
             if [len(p) - 1 for p in block] == lengths:
                 used[record["checkpoint"]] = start + len(lengths)
                 if record.get("context") == "nominal" and lo <= (record.get("env_steps") or 0) < hi:
-                    for proprio, episode in zip(block, record["episodes"]):
-                        yield proprio, np.asarray(episode["wall_contact"], bool), bool(episode["fell"])
+                    for proprio, trajectory in zip(block, trajectories):
+                        yield proprio, np.asarray(trajectory.wall_contact, bool), bool(trajectory.fell)
                 break
 
 
 def step_signals(proprio: np.ndarray) -> dict[str, np.ndarray]:
     """Per step (T,) candidate signals, each from what the robot itself measured at that step."""
-    newest = {name: newest_entries(proprio, HISTORY_LENGTH, name)[1:]
+    newest = {name: newest_entries(proprio, HISTORY_LENGTH, name)
               for name in ("joint_pos", "command", "accel", "gyro", "velocity")}
+    jerk = np.linalg.norm(np.diff(newest["accel"], axis=0), axis=1)
+    newest = {name: x[1:] for name, x in newest.items()}  # the observation after each step
     error = np.abs(newest["command"] - newest["joint_pos"])
     accel = newest["accel"]
-    jerk = np.linalg.norm(np.diff(newest_entries(proprio, HISTORY_LENGTH, "accel"), axis=0), axis=1)
     return {
         "arm tracking error, max over joints (rad)": error[:, ARM].max(axis=1),
         "leg tracking error, max over joints (rad)": error[:, LEG].max(axis=1),
         "backward specific force, -accel x (m/s^2)": -accel[:, 0],
-        "backward specific force, 0.5 s mean (m/s^2)": -_trailing_mean(accel[:, 0], 10),
+        "backward specific force, 0.5 s mean (m/s^2)": -smooth(accel[:, 0], 10),
         "accelerometer change per step (m/s^2)": jerk,
         "roll-pitch rate (rad/s)": np.linalg.norm(newest["gyro"][:, :2], axis=1),
         "no-slip forward speed estimate (m/s)": newest["velocity"][:, 0],
     }
-
-
-def _trailing_mean(x: np.ndarray, k: int) -> np.ndarray:
-    c = np.concatenate([[0.0], np.cumsum(x)])
-    i = np.arange(len(x))
-    lo = np.maximum(0, i + 1 - k)
-    return (c[i + 1] - c[lo]) / (i + 1 - lo)
 
 
 def _near(mask: np.ndarray, k: int) -> np.ndarray:

@@ -199,7 +199,7 @@ class OP3CourtEnv(gymnasium.Env):
         info["standup"] = None if report is None else report.as_info()
         info["turn"] = None if self._last_turn is None else self._last_turn.as_info()
         self._last_turn = None
-        return self._observation(clean), info
+        return self._observation(clean, self._clock()), info
 
     def step(self, action):
         if self._frame is None:
@@ -225,20 +225,21 @@ class OP3CourtEnv(gymnasium.Env):
         # The env only measures; gate, window, clip, terms and fall penalty are all wildwalk.task.reward's.
         # One row of the reward's inputs, paid from and stored as it is: relabelling replays exactly these numbers.
         tilt_rate = reward_fns.roll_pitch_rate(clean.gyro)
-        clock_sin = (float(clock_features(self._steps, self.robot.control_dt, self.config.clock_period_s)[0])
-                     if self.config.clock_period_s > 0 else 0.0)  # the observation's own (float32) clock
+        clock = self._clock()
+        clock_sin = 0.0 if clock is None else float(clock[0])  # the observation's own (float32) phase
+        feet = self._velocity.foot_height_difference
         inputs = reward_inputs(float(velocity[0]), self._velocity.support_height, uz, delta, terminated,
-                               sensor_fault=fault is not None, tilt_rate=tilt_rate,
-                               foot_height_difference=self._velocity.foot_height_difference, clock_sin=clock_sin)
+                               sensor_fault=fault is not None, tilt_rate=tilt_rate, foot_height_difference=feet,
+                               clock_sin=clock_sin)
         paid = self._reward.step(*(float(x) for x in inputs[:4]), terminated, sensor_fault=fault is not None,
-                                 tilt_rate=tilt_rate, foot_height_difference=float(inputs[7]), clock_sin=clock_sin)
+                                 tilt_rate=tilt_rate, foot_height_difference=feet, clock_sin=clock_sin)
         reward, terms = paid.reward, paid.terms
         truncated = fault is not None or termination.truncated(self._steps, self.config)
         self._last_terminated = terminated
         info = self._info(clean, velocity, terms, sensor_fault=fault)
         # kept in the episode file, so that the reward can be recomputed exactly later (wildwalk.task.relabel)
         info[STEP_ARRAYS] = {REWARD_INPUTS_KEY: inputs}
-        return self._observation(clean), float(reward), bool(terminated), bool(truncated), info
+        return self._observation(clean, clock), float(reward), bool(terminated), bool(truncated), info
 
     def mirror_spec(self):
         """The left-right mirror of this env's transitions (wildwalk.task.mirror), for learners that use it."""
@@ -323,10 +324,16 @@ class OP3CourtEnv(gymnasium.Env):
             raise RuntimeError("the vision agent needs camera frames, but the robot delivered none (camera off?)")
         return np.asarray(frame.image, dtype=np.uint8)
 
-    def _observation(self, frame: SensorFrame) -> dict[str, np.ndarray]:
+    def _clock(self) -> np.ndarray | None:
+        """The gait clock's (sin, cos) at this step (None without a clock): one value for the observation and the
+        reward's stepping term, so the policy is paid by the phase it saw."""
+        if self.config.clock_period_s <= 0:
+            return None
+        return clock_features(self._steps, self.robot.control_dt, self.config.clock_period_s)
+
+    def _observation(self, frame: SensorFrame, clock: np.ndarray | None) -> dict[str, np.ndarray]:
         obs = {"proprio": self._history.vector()}
-        if self.config.clock_period_s > 0:
-            clock = clock_features(self._steps, self.robot.control_dt, self.config.clock_period_s)
+        if clock is not None:
             obs["proprio"] = np.concatenate([obs["proprio"], clock])
         if self.agent == "vision":
             obs["pixels"] = np.stack(list(self._pixels))

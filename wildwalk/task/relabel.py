@@ -73,7 +73,7 @@ def relabel(inputs: np.ndarray, config: TaskConfig, control_dt: float = CONTROL_
     file's first 6 or 7), step by step through a fresh :class:`RewardFunction` — the env's own reward code, velocity
     window and all."""
     inputs = np.asarray(inputs, dtype=np.float64)
-    if inputs.ndim == 2 and inputs.shape[1] in (6, 7):
+    if inputs.ndim == 2 and inputs.shape[1] in {stored_before for stored_before, _ in _LATER_COLUMNS}:
         weight = missing_for(inputs, config)
         if weight is not None:
             raise ValueError(f"reward inputs stored with {inputs.shape[1]} columns cannot be paid with {weight} "
