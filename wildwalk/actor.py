@@ -9,8 +9,9 @@ The actor knows three narrow things and nothing of the learner's internals:
 
 Exploration randomness: the policy draws its noise from the actor's own ``np.random.Generator`` (seeded by the
 actor's seed), passed as ``rng`` on every step — reproducible per actor, and no JAX key handling on the robot's
-20 Hz loop. With ``noise_exponent`` > 0 the actor passes a :class:`~wildwalk.exploration.ColoredNoise` drawn
-from that generator instead: the same per-step variance, correlated across the episode's steps.
+20 Hz loop. With coloured or scaled noise (:class:`~wildwalk.exploration.Exploration`) the actor passes a
+:class:`~wildwalk.exploration.ColoredNoise` drawn from that generator instead: correlated across the episode's
+steps, and ``scale`` times the policy's σ.
 """
 
 from __future__ import annotations
@@ -24,6 +25,7 @@ from typing import Any, Protocol
 
 import numpy as np
 
+from wildwalk.exploration import Exploration
 from wildwalk.types import STEP_ARRAYS, Episode
 
 
@@ -84,7 +86,7 @@ class Actor:
         seed: int = 0,
         location: str | None = None,
         max_episode_steps: int | None = None,
-        noise_exponent: float = 0.0,
+        exploration: Exploration = Exploration(),
     ):
         self.env = env
         self.policy = policy
@@ -93,12 +95,9 @@ class Actor:
         self.location = location
         self.max_episode_steps = max_episode_steps
         self._np_rng = np.random.default_rng(seed)
-        # exploration noise: the generator itself (white, the paper's), or 1/f^β-correlated (wildwalk.exploration)
-        self._noise = None
-        if noise_exponent > 0:
-            from wildwalk.exploration import ColoredNoise
-
-            self._noise = ColoredNoise(noise_exponent, int(np.prod(env.action_space.shape)), self._np_rng)
+        # exploration noise: the generator itself (white, the paper's), or coloured/scaled (wildwalk.exploration)
+        source = exploration.source(int(np.prod(env.action_space.shape)), self._np_rng)
+        self._noise = None if source is self._np_rng else source
         self._seed = seed
         self._count = itertools.count()
         self.policy_version = -1

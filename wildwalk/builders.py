@@ -22,6 +22,7 @@ import gymnasium
 from wildwalk.config import RunConfig
 from wildwalk.envs import OP3_COURT, make_gym_env
 from wildwalk.errors import WildwalkError
+from wildwalk.exploration import Exploration
 from wildwalk.robot.base import IMAGE_SIZE
 from wildwalk.sim.locations import DEFAULT_CONTEXT, DEFAULT_LOCATION
 
@@ -129,6 +130,11 @@ def build_agent(config: RunConfig, env: gymnasium.Env):
         spec = getattr(env.unwrapped, "mirror_spec", None)
         mirror = spec() if callable(spec) else None
     return DMPOAgent(config.dmpo, env.observation_space, env.action_space, seed=config.train.seed, mirror=mirror)
+
+
+def build_exploration(config: RunConfig) -> Exploration:
+    """How this run's actors explore (noise colour and size), from its DMPO settings."""
+    return Exploration(config.dmpo.exploration_noise_exponent, config.dmpo.exploration_noise_scale)
 
 
 def build_policy(config: RunConfig, env: gymnasium.Env, version: int, params: Any, networks=None):

@@ -11,23 +11,57 @@ actions came from, so the learner is unchanged; β = 0 gives back the paper's i.
 
 The sequences come from ``colorednoise`` (Timmer & König's FFT method), a whole chunk at a time per action
 dimension; a new chunk is drawn at each episode start (episodes are independent) and when a chunk runs out.
+
+The size of the acting noise can be set apart from the policy's σ (``Exploration.scale``). Why: with MPO the
+policy's σ does two jobs — it sets how far apart the E-step's sampled actions lie (and, through the KL trust
+region, how far the mean may move per update: about σ·√(2ε)) and it sets how hard the robot is shaken while it
+collects data. On a robot that must stay upright those pull apart: a σ large enough for the learner to move throws
+a standing robot over in training while the mean policy stands, so most stored episodes end in falls the
+evaluated policy would not have. A scale below 1 acts with scale·σ and leaves the learner's σ as it is; the
+learner is off-policy and does not care where the actions came from.
 """
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 
 
+@dataclasses.dataclass(frozen=True)
+class Exploration:
+    """How an actor explores: the noise's colour (power ∝ 1/f^exponent) and its size as a multiple of the policy's
+    σ. The default (white, 1) is the paper's: a plain sample of the Gaussian policy."""
+
+    exponent: float = 0.0
+    scale: float = 1.0
+
+    def __post_init__(self) -> None:
+        if isinstance(self.exponent, bool) or not isinstance(self.exponent, int | float) or not 0.0 <= self.exponent <= 2.0:
+            raise ValueError(f"noise exponent must be in [0, 2], got {self.exponent!r}")
+        if isinstance(self.scale, bool) or not isinstance(self.scale, int | float) or not 0.0 < self.scale <= 4.0:
+            raise ValueError(f"noise scale must be in (0, 4] (a multiple of the policy's σ), got {self.scale!r}")
+
+    def source(self, action_dim: int, rng: np.random.Generator):
+        """What the acting policy draws its per-step N(0, 1) from: ``rng`` itself for the paper's noise (so its
+        random stream is exactly a plain Gaussian policy's), else a :class:`ColoredNoise` on ``rng``."""
+        if self.exponent == 0.0 and self.scale == 1.0:
+            return rng
+        return ColoredNoise(self.exponent, action_dim, rng, scale=self.scale)
+
+
 class ColoredNoise:
-    """N(0, 1) per step and dimension, 1/f^exponent-correlated across the steps of an episode.
+    """N(0, scale²) per step and dimension, 1/f^exponent-correlated across the steps of an episode.
 
     Duck-types the one method of ``np.random.Generator`` that the policy uses (``standard_normal``), so it can be
-    handed to ``policy.act`` wherever a generator goes."""
+    handed to ``policy.act`` wherever a generator goes; the policy multiplies it by its σ, so ``scale`` is the
+    acting noise's size relative to the policy's."""
 
-    def __init__(self, exponent: float, action_dim: int, rng: np.random.Generator, chunk_steps: int = 1000):
-        if not 0.0 <= exponent <= 2.0:
-            raise ValueError(f"noise exponent must be in [0, 2], got {exponent}")
+    def __init__(self, exponent: float, action_dim: int, rng: np.random.Generator, chunk_steps: int = 1000,
+                 scale: float = 1.0):
+        Exploration(exponent, scale)  # the one check of both
         self.exponent = float(exponent)
+        self.scale = float(scale)
         self.action_dim = int(action_dim)
         self.chunk_steps = int(chunk_steps)
         self._rng = rng
@@ -50,6 +84,6 @@ class ColoredNoise:
             raise ValueError(f"noise is for {self.action_dim} action dimensions, asked for {size}")
         if self._t >= self._chunk.shape[1]:
             self.new_episode()
-        x = self._chunk[:, self._t]
+        x = self.scale * self._chunk[:, self._t]
         self._t += 1
         return x.astype(dtype).reshape(size)

@@ -6,7 +6,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 
-from wildwalk.exploration import ColoredNoise
+from wildwalk.exploration import ColoredNoise, Exploration
 
 
 def _sequence(noise: ColoredNoise, steps: int) -> np.ndarray:
@@ -45,21 +45,30 @@ def test_each_episode_draws_new_noise_and_a_seed_reproduces_it():
         ColoredNoise(3.0, 4, np.random.default_rng(0))
 
 
-def test_actor_explores_with_pink_noise_but_evaluates_without_noise():
+def _pendulum():
     import gymnasium
 
-    from wildwalk.actor import Actor
-    from wildwalk.agents.dmpo.agent import DMPOAgent
-    from wildwalk.agents.dmpo.config import DMPOConfig
-
-    env = gymnasium.wrappers.TransformObservation(
+    return gymnasium.wrappers.TransformObservation(
         gymnasium.wrappers.RescaleAction(gymnasium.make("Pendulum-v1", max_episode_steps=200), -1.0, 1.0),
         lambda o: {"proprio": np.asarray(o, np.float32)},
         gymnasium.spaces.Dict({"proprio": gymnasium.spaces.Box(-np.inf, np.inf, (3,), np.float32)}),
     )
-    agent = DMPOAgent(DMPOConfig(policy_hidden=(8,), critic_hidden=(8,), init_policy_std=0.5),
-                      env.observation_space, env.action_space, seed=0)
-    pink = Actor(env, agent.make_policy(), None, seed=1, noise_exponent=1.0)
+
+
+def _agent(env, init_policy_std: float):
+    from wildwalk.agents.dmpo.agent import DMPOAgent
+    from wildwalk.agents.dmpo.config import DMPOConfig
+
+    return DMPOAgent(DMPOConfig(policy_hidden=(8,), critic_hidden=(8,), init_policy_std=init_policy_std),
+                     env.observation_space, env.action_space, seed=0)
+
+
+def test_actor_explores_with_pink_noise_but_evaluates_without_noise():
+    from wildwalk.actor import Actor
+
+    env = _pendulum()
+    agent = _agent(env, 0.5)
+    pink = Actor(env, agent.make_policy(), None, seed=1, exploration=Exploration(exponent=1.0))
     white = Actor(env, agent.make_policy(), None, seed=1)
     lag, explored = {}, {}
     for name, actor in (("pink", pink), ("white", white)):
@@ -79,3 +88,41 @@ def test_actor_explores_with_pink_noise_but_evaluates_without_noise():
         # The check can tell: exploring, the same actor's actions lie far from the means (init std 0.5).
         assert np.mean(np.abs(explored[name].actions - means(explored[name]))) > 0.1
     env.close()
+
+
+def test_the_noise_scale_sizes_the_acting_noise_against_the_policys_std():
+    """scale 0.5 acts with half the policy's σ: the actions' spread about the policy's mean halves, white or pink."""
+    from wildwalk.actor import Actor
+
+    env = _pendulum()
+    agent = _agent(env, 0.2)  # small enough that clipping at ±1 leaves the spread alone
+    policy = agent.make_policy()
+
+    def spread(exploration: Exploration) -> float:
+        ep = Actor(env, policy, None, seed=3, exploration=exploration).run_episode()
+        means = np.stack([policy.act({"proprio": o}, 0, deterministic=True) for o in ep.observations["proprio"][:-1]])
+        return float(np.std(ep.actions - means))
+
+    for exponent in (0.0, 1.0):
+        full, half = spread(Exploration(exponent, 1.0)), spread(Exploration(exponent, 0.5))
+        assert full == pytest.approx(0.2, rel=0.35)
+        assert half / full == pytest.approx(0.5, abs=0.1)
+
+
+def test_the_paper_s_noise_is_the_generator_itself_and_bad_settings_are_refused_by_name():
+    from wildwalk.agents.dmpo.config import DMPOConfig
+    from wildwalk.builders import build_exploration
+    from wildwalk.config import RunConfig
+    from wildwalk.errors import ConfigError
+
+    rng = np.random.default_rng(0)
+    assert Exploration().source(4, rng) is rng  # white at scale 1: a plain Gaussian policy's random stream
+    assert isinstance(Exploration(0.0, 0.5).source(4, rng), ColoredNoise)
+    config = RunConfig(dmpo=DMPOConfig(exploration_noise_exponent=1.0, exploration_noise_scale=0.5))
+    assert build_exploration(config) == Exploration(1.0, 0.5)
+    for bad in (0.0, -1.0, 5.0, True):
+        with pytest.raises(ConfigError, match="exploration_noise_scale"):
+            DMPOConfig(exploration_noise_scale=bad)
+        if bad is not True:
+            with pytest.raises(ValueError, match="noise scale"):
+                Exploration(1.0, bad)

@@ -198,7 +198,7 @@ class RobotService:
 
     def __init__(self, config_json: str, learner, actor_id: str, seed: int, location: str | None):
         from wildwalk.actor import Actor
-        from wildwalk.builders import build_env, build_policy
+        from wildwalk.builders import build_env, build_exploration, build_policy
 
         config = RunConfig.from_json(config_json)
         self.learner = learner
@@ -207,7 +207,7 @@ class RobotService:
         version, params = self.weights.get_weights()
         self.actor = Actor(self.env, build_policy(config, self.env, version, params), self.weights,
                            actor_id=actor_id, seed=seed, location=location,
-                           noise_exponent=config.dmpo.exploration_noise_exponent)
+                           exploration=build_exploration(config))
         self._stop = threading.Event()
         self.episodes = self.steps = 0
         self.steps_target = config.train.steps

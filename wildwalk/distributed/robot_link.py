@@ -21,7 +21,7 @@ from pathlib import Path
 import grpc
 
 from wildwalk.actor import Actor
-from wildwalk.builders import build_env, build_policy
+from wildwalk.builders import build_env, build_exploration, build_policy
 from wildwalk.config import RunConfig
 from wildwalk.distributed.client import Backoff, GatewayClient, GatewayError, RemoteWeights, Spool, Uploader
 from wildwalk.errors import WildwalkError
@@ -140,10 +140,10 @@ def run_robot(client: GatewayClient, spool_dir: str | os.PathLike, robot: str = 
 
             actor = RealtimeActor(env, env.unwrapped.robot, policy, weights, actor_id=name, seed=seed,
                                   location=link.location or None,
-                                  noise_exponent=config.dmpo.exploration_noise_exponent)
+                                  exploration=build_exploration(config))
         else:
             actor = Actor(env, policy, weights, actor_id=name, seed=seed, location=link.location or None,
-                          noise_exponent=config.dmpo.exploration_noise_exponent)
+                          exploration=build_exploration(config))
         link.state = "acting"
         actor.run(link.sink, stop, max_episodes=max_episodes)
     finally:

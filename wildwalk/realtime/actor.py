@@ -24,6 +24,7 @@ from typing import Any
 
 from wildwalk.actor import Actor, Policy, WeightsSource
 from wildwalk.errors import ConfigError
+from wildwalk.exploration import Exploration
 from wildwalk.realtime.operations import OperationsLog, Operator, UnattendedOperator
 from wildwalk.realtime.stats import LoopStats
 from wildwalk.types import Episode
@@ -75,13 +76,13 @@ class RealtimeActor:
     def __init__(self, env, robot, policy: Policy, weights_source: WeightsSource | None = None,
                  config: RealtimeActorConfig = RealtimeActorConfig(), operations: OperationsLog | None = None,
                  operator: Operator | None = None, actor_id: int | str = 0, seed: int = 0,
-                 location: str | None = None, noise_exponent: float = 0.0):
+                 location: str | None = None, exploration: Exploration = Exploration()):
         self.robot, self.config = robot, config
         self.operations = operations or OperationsLog()
         self.operator = operator or UnattendedOperator()
         self.actor = Actor(env, TimedPolicy(policy, robot.stats), weights_source, actor_id=actor_id, seed=seed,
                            location=location, max_episode_steps=config.max_episode_steps,
-                           noise_exponent=noise_exponent)
+                           exploration=exploration)
         self.episodes = 0
         self.invalid_episodes = 0
         self.steps = 0

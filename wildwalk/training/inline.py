@@ -33,7 +33,7 @@ import numpy as np
 
 from wildwalk.actor import Actor
 from wildwalk.config import RunConfig, evaluation_config
-from wildwalk.builders import EVAL_ACTOR_INDEX, actor_seed, build_agent, build_env
+from wildwalk.builders import EVAL_ACTOR_INDEX, actor_seed, build_agent, build_env, build_exploration
 from wildwalk.errors import WildwalkError
 from wildwalk.health.monitor import HealthMonitor, warning_message
 from wildwalk.replay import EpisodeStore, RateLimiter, ReplayBuffer
@@ -406,7 +406,7 @@ class InlineRunner:
         env = build_env(self.config, seed=actor_seed(t.seed, index))
         actor = Actor(env, self._make_policy(), self.weights, actor_id=index, seed=actor_seed(t.seed, index),
                       location=t.location or getattr(env.unwrapped, "location", None),
-                      noise_exponent=self.config.dmpo.exploration_noise_exponent)
+                      exploration=build_exploration(self.config))
         try:
             while not self._abort.is_set():
                 if self._collect_done.is_set():

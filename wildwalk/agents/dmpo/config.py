@@ -72,6 +72,9 @@ class DMPOConfig:
     # Exploration noise of the acting policy, per episode: power spectrum ∝ 1/f^exponent. 0 is the paper's white
     # (i.i.d.) Gaussian; 1 is pink noise, temporally correlated (wildwalk.exploration says why).
     exploration_noise_exponent: float = 0.0
+    # The acting noise's size as a multiple of the policy's σ; the learner's σ (E-step samples, trust region) is
+    # unchanged. Below 1 shakes the robot less while it collects data (wildwalk.exploration says why).
+    exploration_noise_scale: float = 1.0
 
     def __post_init__(self) -> None:
         for name in ("encoder_channels", "policy_hidden", "critic_hidden"):  # lists from JSON -> tuples
@@ -95,6 +98,9 @@ class DMPOConfig:
         e = self.exploration_noise_exponent
         if isinstance(e, bool) or not isinstance(e, (int, float)) or not 0.0 <= e <= 2.0:
             raise ConfigError("exploration_noise_exponent", e, "a number in [0, 2] (0 white, 1 pink, 2 red)")
+        e = self.exploration_noise_scale
+        if isinstance(e, bool) or not isinstance(e, (int, float)) or not 0.0 < e <= 4.0:
+            raise ConfigError("exploration_noise_scale", e, "a number in (0, 4] (a multiple of the policy's std)")
         if not 0.0 < self.discount <= 1.0:
             raise ConfigError("discount", self.discount, "a number in (0, 1]")
         if not isinstance(self.num_atoms, int) or self.num_atoms < 2:
