@@ -72,9 +72,8 @@ class DMPOConfig:
     # Exploration noise of the acting policy, per episode: power spectrum ∝ 1/f^exponent. 0 is the paper's white
     # (i.i.d.) Gaussian; 1 is pink noise, temporally correlated (wildwalk.exploration says why).
     exploration_noise_exponent: float = 0.0
-    # The acting noise's size as a multiple of the policy's σ; the learner's σ (E-step samples, trust region) is
-    # unchanged. Below 1 shakes the robot less while it collects data (wildwalk.exploration says why).
-    exploration_noise_scale: float = 1.0
+    # Below 1 shakes the robot less while it collects data (wildwalk.exploration says why).
+    exploration_noise_scale: float = 1.0  # acting noise = this x the policy's std; the learner's std is untouched
 
     def __post_init__(self) -> None:
         for name in ("encoder_channels", "policy_hidden", "critic_hidden"):  # lists from JSON -> tuples
