@@ -239,6 +239,11 @@ def chunk_metrics(metrics: dict) -> dict:
     return {k: (v[-1] if k in last else jnp.mean(v.astype(jnp.float32))) for k, v in metrics.items()}
 
 
+# The per-step metrics of a looped chunk -> chunk_metrics, in one compiled call (retraced per chunk length): done
+# eagerly, stacking and averaging each of ~30 metrics costs ~60 op dispatches, ~10 ms a chunk on a 2-core CPU.
+_stacked_chunk_metrics = jax.jit(lambda per_step: chunk_metrics(jax.tree.map(lambda *xs: jnp.stack(xs), *per_step)))
+
+
 def stack_batches(batches: list[Batch]) -> Batch:
     """Batches of the same shapes -> one Batch whose arrays have a leading axis of len(batches)."""
     return jax.tree.map(lambda *xs: np.stack(xs), *batches)
@@ -329,8 +334,7 @@ class DMPOLearner:
             for batch in batches:
                 self._state, metrics = self._step(self._state, _as_jax_batch(batch))
                 per_step.append(metrics)
-            metrics = chunk_metrics(jax.tree.map(lambda *xs: jnp.stack(xs), *per_step))
-            return {k: float(v) for k, v in jax.device_get(metrics).items()}
+            return {k: float(v) for k, v in jax.device_get(_stacked_chunk_metrics(per_step)).items()}
         self._state, metrics = self._steps(self._state, _as_jax_batch(stack_batches(batches)))
         return {k: float(v) for k, v in jax.device_get(metrics).items()}
 
