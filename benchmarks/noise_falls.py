@@ -10,7 +10,8 @@ the same actor loop and noise source (``wildwalk.exploration.Exploration``) that
     python benchmarks/noise_falls.py --run-dir runs/g995/seed-2 --checkpoint ckpt-0000079817.msgpack --episodes 6 --seed 31 --out docs/noise_falls
 
 Writes PREFIX.json: per scale, episodes, steps, falls, falls per minute, the true forward speed (the simulator's,
-as in ``wildwalk eval``) and the noise actually acted with (RMS of action minus the policy's mean action). The episodes are not stored: they are probes, not training data.
+as in ``wildwalk eval``) and the noise actually acted with (RMS of action minus the policy's mean action). The
+episodes are not stored: they are probes, not training data.
 """
 
 from __future__ import annotations
@@ -24,25 +25,23 @@ import numpy as np
 
 from wildwalk.errors import WildwalkError
 
-CONTROL_DT_S = 0.05  # the court's 20 Hz control step
-
-
 def probe(run_dir: Path, checkpoint: str | None, scales: list[float], episodes: int, seed: int,
           progress=None) -> dict:
     """Falls and true speed of ``checkpoint``'s policy acting with each noise scale (same env seed per scale)."""
     from wildwalk.actor import Actor
     from wildwalk.builders import load_policy
     from wildwalk.eval.evaluate import load_run_config, make_eval_env
+    from wildwalk.eval.metrics import trajectory_summary
     from wildwalk.exploration import Exploration
     from wildwalk.training.evaluation import summarize
 
     config = load_run_config(run_dir)
     exponent = config.dmpo.exploration_noise_exponent
-    rows, used = [], None
+    rows, policy = [], None
     for scale in scales:
-        env, _ = make_eval_env(config, None, seed)
-        policy, counters, path = load_policy(run_dir, config, env, checkpoint)
-        used = path.name
+        env, _ = make_eval_env(config, None, seed)  # a fresh court per scale: the same starts for every size
+        if policy is None:
+            policy, counters, path = load_policy(run_dir, config, env, checkpoint)
         exploration = Exploration(exponent, scale) if scale > 0 else Exploration(exponent)
         actor = Actor(env, policy, None, actor_id="noise-probe", seed=seed, exploration=exploration)
         collected, deviations = [], []
@@ -56,13 +55,13 @@ def probe(run_dir: Path, checkpoint: str | None, scales: list[float], episodes: 
                 progress()
         env.close()
         s = summarize(collected)
-        minutes = s["steps"] * CONTROL_DT_S / 60.0
+        s.update(trajectory_summary(env.finished(), s.get("falls", 0)))  # falls per minute as `wildwalk eval` has it
         rows.append({"scale": scale, "policy_std_times_scale": scale * config.dmpo.init_policy_std,
                      "episodes": s["episodes"], "steps": s["steps"], "falls": s.get("falls", 0),
-                     "falls_per_min": s.get("falls", 0) / minutes if minutes > 0 else 0.0,
+                     "falls_per_min": s["falls_per_minute"],
                      "action_noise_rms": float(np.sqrt(np.mean(np.concatenate(deviations) ** 2))),
                      "forward_speed_mean": s.get("forward_speed_mean")})
-    return {"run_dir": str(run_dir), "checkpoint": used, "env_steps": counters.get("env_steps"),
+    return {"run_dir": str(run_dir), "checkpoint": path.name, "env_steps": counters.get("env_steps"),
             "noise_exponent": exponent, "policy_std": config.dmpo.init_policy_std, "seed": seed, "rows": rows}
 
 
