@@ -15,11 +15,11 @@ from __future__ import annotations
 
 import dataclasses
 from pathlib import Path
-from typing import Any
+from typing import Any, Callable
 
 import gymnasium
 
-from wildwalk.config import RunConfig
+from wildwalk.config import RunConfig, court_stages
 from wildwalk.envs import OP3_COURT, make_gym_env
 from wildwalk.errors import WildwalkError
 from wildwalk.exploration import Exploration
@@ -93,6 +93,36 @@ def build_env(config: RunConfig, seed: int | None, *, context: str | None = None
     if seed is not None:
         env.action_space.seed(seed)
     return env
+
+
+def build_training_env(config: RunConfig, seed: int | None, *, env_steps: Callable[[], int] | None = None,
+                       location: str | None = None, robot: str = "sim") -> gymnasium.Env:
+    """A training actor's environment: :func:`build_env`, inside the run's court curriculum if it has one
+    (``train.court_curriculum``, :mod:`wildwalk.training.court_curriculum`). ``env_steps()`` is the run's env-step
+    count, which the curriculum's schedule is in; a runner that cannot give it refuses a curriculum here."""
+    env = build_env(config, seed, location=location, robot=robot)
+    stages = court_stages(config.train.court_curriculum)
+    if not stages:
+        return env
+    if env_steps is None:
+        env.close()
+        refuse_court_curriculum(config)
+    from wildwalk.training.court_curriculum import CourtCurriculum
+
+    try:
+        return CourtCurriculum(env, stages, env_steps)
+    except WildwalkError:
+        env.close()
+        raise
+
+
+def refuse_court_curriculum(config: RunConfig) -> None:
+    """For runners whose actors do not know the run's env steps (Ray, gateway robots): a clear error if the run
+    asks for a court curriculum, before anything starts."""
+    if config.train.court_curriculum:
+        raise WildwalkError("train.court_curriculum runs with the inline runner on a simulated OP3 (its schedule is "
+                            "in the run's env steps, which only the inline runner's actors know); drop the setting "
+                            "or use --runner inline")
 
 
 def _ros_env(config: RunConfig, location: str | None) -> gymnasium.Env:

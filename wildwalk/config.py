@@ -97,6 +97,10 @@ class TrainConfig:
     eval_episodes: int = 1  # episodes per periodic evaluation
     log_every_s: float = 10.0  # learner diagnostics and throughput rows in metrics.jsonl / TensorBoard
     init_from: str | None = None  # RUN or checkpoint file: start the networks from it (fine-tuning; not --resume)
+    # A larger court early in reset-free training (simulated OP3, inline runner): SCALE@STEPS stages, e.g.
+    # 2@40000,1.5@80000 — training walls stand at SCALE × the run's court until the run has STEPS env steps, then
+    # move in between episodes once the robot stands clear of them (never a teleport); evaluations use the run's court
+    court_curriculum: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         from wildwalk.envs import validate_env_name
@@ -118,6 +122,26 @@ class TrainConfig:
                 raise ConfigError(name, v, "a finite number of seconds > 0")
         if self.init_from is not None and not (isinstance(self.init_from, str) and self.init_from.strip()):
             raise ConfigError("init_from", self.init_from, "a run directory or checkpoint file, or none")
+        court_stages(self.court_curriculum)  # a ConfigError naming the bad stage
+
+
+def court_stages(curriculum: tuple[str, ...]) -> tuple[tuple[float, int], ...]:
+    """``train.court_curriculum`` as (scale, until_env_steps) pairs, checked: scales in (0, 5], env steps rising."""
+    allowed = "SCALE@STEPS stages with scales in (0, 5] and rising env steps, e.g. 2@40000,1.5@80000 (or none)"
+    if isinstance(curriculum, str) or not isinstance(curriculum, (tuple, list)):
+        raise ConfigError("court_curriculum", curriculum, allowed)
+    stages, last = [], 0
+    for stage in curriculum:
+        try:
+            scale_text, steps_text = str(stage).split("@")
+            scale, steps = float(scale_text), int(float(steps_text))
+        except ValueError:
+            raise ConfigError("court_curriculum", stage, allowed) from None
+        if not (0 < scale <= 5 and math.isfinite(scale)) or steps <= last:
+            raise ConfigError("court_curriculum", stage, allowed)
+        stages.append((scale, steps))
+        last = steps
+    return tuple(stages)
 
 
 def _int_at_least(obj: Any, name: str, low: int) -> None:

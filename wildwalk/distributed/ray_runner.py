@@ -31,7 +31,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from wildwalk.builders import actor_seed
+from wildwalk.builders import actor_seed, refuse_court_curriculum
 from wildwalk.config import RunConfig
 
 log = logging.getLogger(__name__)
@@ -198,11 +198,11 @@ class RobotService:
 
     def __init__(self, config_json: str, learner, actor_id: str, seed: int, location: str | None):
         from wildwalk.actor import Actor
-        from wildwalk.builders import build_env, build_exploration, build_policy
+        from wildwalk.builders import build_exploration, build_policy, build_training_env
 
         config = RunConfig.from_json(config_json)
         self.learner = learner
-        self.env = build_env(config, seed=seed, location=location)
+        self.env = build_training_env(config, seed=seed, location=location)
         self.weights = _LearnerWeights(learner)
         version, params = self.weights.get_weights()
         self.actor = Actor(self.env, build_policy(config, self.env, version, params), self.weights,
@@ -266,6 +266,7 @@ class RayRunner:
                  cpus_per_actor: float = 0.0, learner_cpus: float = 0.0, poll_s: float = 0.5):
         import ray
 
+        refuse_court_curriculum(config)
         self.config, self.run_dir, self.quiet = config, Path(run_dir), quiet
         self.locations = list(locations or []) or [config.train.location or None]
         self.cpus_per_actor, self.poll_s = cpus_per_actor, poll_s

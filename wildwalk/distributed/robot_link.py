@@ -21,7 +21,7 @@ from pathlib import Path
 import grpc
 
 from wildwalk.actor import Actor
-from wildwalk.builders import build_env, build_exploration, build_policy
+from wildwalk.builders import build_exploration, build_policy, build_training_env
 from wildwalk.config import RunConfig
 from wildwalk.distributed.client import Backoff, GatewayClient, GatewayError, RemoteWeights, Spool, Uploader
 from wildwalk.errors import WildwalkError
@@ -124,7 +124,7 @@ def run_robot(client: GatewayClient, spool_dir: str | os.PathLike, robot: str = 
     spool_dir.mkdir(parents=True, exist_ok=True)
     stop = stop or threading.Event()
     config = _run_config(client, spool_dir / "config.json", first_weights_timeout_s, max_backoff_s, stop)
-    env = build_env(config, seed=seed, location=location, robot=robot)
+    env = build_training_env(config, seed=seed, location=location, robot=robot)
     link = RobotLink(client, spool_dir, location=location or getattr(env.unwrapped, "location", None),
                      heartbeat_s=heartbeat_s, seed=seed, compress=config.replay.compress_episodes,
                      max_backoff_s=max_backoff_s)

@@ -254,6 +254,54 @@ class SimOP3:
             self._frame = self._make_frame(*self._read_imu(), 0.0)
         return self._frame
 
+    def set_court_size(self, court_size: tuple[float, float]) -> np.ndarray:
+        """PRIVILEGED (simulator only). Move the court's walls to ``court_size`` (side lengths x, y in metres) with
+        the robot where it is — on hardware, a person moving a pen's walls between episodes; never a teleport.
+
+        Where the robot stands closer than ``start_margin`` to a new wall's place (or beyond it), the new pen is
+        built around it instead, ``start_margin`` inside its nearest walls, as a person would. The simulator's frame
+        has the court's centre at its origin, so there that is the robot's position shifted by the returned (x, y)
+        offset (zero when it already stood inside): the floor is a uniform, unbounded plane whose textures are drawn
+        anew at every episode, so neither the physics nor anything the robot senses depends on the shift.
+
+        Why a recompile rather than rewriting the wall geoms' positions in the compiled model: the collision
+        broad- and mid-phase keep bounding volumes of the world body's geoms computed at compile time, which a
+        rewritten position or size would silently leave stale. A compile takes ~0.1 s and happens only when the
+        court changes; the physics state (positions, velocities, controls, warm start, time) is carried over, so
+        the next step continues the same motion."""
+        size = (float(court_size[0]), float(court_size[1]))
+        candidate = dataclasses.replace(self.config, court_size=size)  # checks the sizes (ConfigError)
+        if self.world.layout.extra_wall is not None:
+            raise ConfigError("context", candidate.context, "a context without the extra wall (its place in a "
+                                                            "resized court is not defined)")
+        shift = np.zeros(2)
+        if self.world.layout.half_x * 2 == size[0] and self.world.layout.half_y * 2 == size[1]:
+            return shift
+        world = build_world(get_location(candidate.location), get_context(candidate.context), size,
+                            candidate.timestep)
+        reach = np.array([world.layout.half_x, world.layout.half_y]) - candidate.start_margin
+        xy = self.data.qpos[0:2]
+        shift = np.clip(xy, -reach, reach) - xy
+        apply_calibration(world.model, world.foot_geoms, candidate)
+        data = mujoco.MjData(world.model)
+        data.time = self.data.time
+        for name in ("qpos", "qvel", "act", "ctrl", "qacc_warmstart"):
+            getattr(data, name)[:] = getattr(self.data, name)
+        data.qpos[0:2] += shift
+        # the new model's textures are the compile-time checkers: keep the episode's drawn ones and its light
+        world.model.tex_data[:] = self.model.tex_data
+        for field in ("mat_rgba", "mat_texrepeat", "light_diffuse", "light_dir"):
+            getattr(world.model, field)[:] = getattr(self.model, field)
+        world.model.vis.headlight.ambient[:] = self.model.vis.headlight.ambient
+        mujoco.mj_forward(world.model, data)
+        had_renderer = self._renderer is not None
+        self.close()
+        self.world, self.model, self.data, self.config = world, world.model, data, candidate
+        if had_renderer:
+            self._renderer = Renderer(self.model)
+            self._renderer.upload_textures(self.world.floor_tex, self.world.wall_tex)
+        return shift
+
     def lie_down(self, side: str) -> SensorFrame:
         """PRIVILEGED (simulator only). Put the robot lying on its ``"front"`` or ``"back"`` where it stands, joints
         in walk-ready, settled — the starting point of the stand-up motions (for tests and tuning)."""

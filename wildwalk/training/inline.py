@@ -33,7 +33,8 @@ import numpy as np
 
 from wildwalk.actor import Actor
 from wildwalk.config import RunConfig, evaluation_config
-from wildwalk.builders import EVAL_ACTOR_INDEX, actor_seed, build_agent, build_env, build_exploration
+from wildwalk.builders import (EVAL_ACTOR_INDEX, actor_seed, build_agent, build_env, build_exploration,
+                               build_training_env)
 from wildwalk.errors import WildwalkError
 from wildwalk.health.monitor import HealthMonitor, warning_message
 from wildwalk.replay import EpisodeStore, RateLimiter, ReplayBuffer
@@ -403,7 +404,8 @@ class InlineRunner:
 
     def _actor_loop(self, index: int) -> None:
         t = self.config.train
-        env = build_env(self.config, seed=actor_seed(t.seed, index))
+        env = build_training_env(self.config, seed=actor_seed(t.seed, index),
+                                 env_steps=lambda: self.limiter.env_steps)
         actor = Actor(env, self._make_policy(), self.weights, actor_id=index, seed=actor_seed(t.seed, index),
                       location=t.location or getattr(env.unwrapped, "location", None),
                       exploration=build_exploration(self.config))
