@@ -97,10 +97,9 @@ class TrainConfig:
     eval_episodes: int = 1  # episodes per periodic evaluation
     log_every_s: float = 10.0  # learner diagnostics and throughput rows in metrics.jsonl / TensorBoard
     init_from: str | None = None  # RUN or checkpoint file: start the networks from it (fine-tuning; not --resume)
-    # A larger court early in reset-free training (simulated OP3, inline runner): SCALE@STEPS stages, e.g.
-    # 2@40000,1.5@80000 — training walls stand at SCALE × the run's court until the run has STEPS env steps, then
-    # move in between episodes once the robot stands clear of them (never a teleport); evaluations use the run's court
-    court_curriculum: tuple[str, ...] = ()
+    # A larger court early in reset-free training (simulated OP3, inline runner; wildwalk.training.court_curriculum):
+    # walls moved between episodes, never the robot; evaluations always use the run's court.
+    court_curriculum: tuple[str, ...] = ()  # SCALE@STEPS,...: train in SCALE x the run's court until STEPS env steps
 
     def __post_init__(self) -> None:
         from wildwalk.envs import validate_env_name
