@@ -347,47 +347,30 @@ def drive_run(args, run_dir: Path, steps: int, extra: list[str]) -> dict:
                                                               args.max_falls_per_min, args.eval_checkpoints_every)
             write(result, prefix)
         return result
-    resume = (run_dir / "config.json").exists()
-    if resume:
+    if (run_dir / "config.json").exists():
         cfg = json.loads((run_dir / "config.json").read_text())
         if cfg.get("train", {}).get("agent") not in (None, args.agent):
             raise SystemExit(f"{run_dir} holds a {cfg['train']['agent']} run, not {args.agent}")
-    cmd = wildwalk_cmd() + ["train", "--agent", args.agent, "--steps", str(steps), "--run-dir", str(run_dir),
-                            "--quiet", "--eval-every-steps", str(args.eval_every_steps),
-                            "--eval-episodes", str(args.eval_episodes)]
-    if resume:
-        cmd.append("--resume")
-    cmd += extra
+
+    def train_cmd() -> list[str]:
+        cmd = wildwalk_cmd() + ["train", "--agent", args.agent, "--steps", str(steps), "--run-dir", str(run_dir),
+                                "--quiet", "--eval-every-steps", str(args.eval_every_steps),
+                                "--eval-episodes", str(args.eval_episodes)]
+        if (run_dir / "config.json").exists():
+            cmd.append("--resume")
+        return cmd + extra
+
+    def on_poll() -> bool:  # True: stop the run now (checkpoint first)
+        result = report()
+        print(time.strftime("%H:%M:%S ") + summary_line(result), flush=True)
+        if args.stop_at != "none" and result["milestones"].get(args.stop_at) is not None:
+            print(f"milestone {args.stop_at} reached: stopping the run (checkpoint first)", flush=True)
+            return True
+        return False
+
     run_dir.mkdir(parents=True, exist_ok=True)
-    log = (run_dir / "learn_to_walk.log").open("a")
-    print(("resuming" if resume else "starting") + ": " + " ".join(cmd), flush=True)
-    # its own session: Ctrl-C in the terminal reaches this script only, which forwards exactly one SIGTERM
-    proc = subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, start_new_session=True)
-    stopped_early = False
-    interrupted: list[int] = []
-
-    def forward(signum, frame):  # Ctrl-C / SIGTERM: let the run checkpoint, report, skip the closing eval
-        if interrupted:  # a second signal: stop now
-            proc.kill()
-            raise SystemExit(130)
-        interrupted.append(signum)
-        proc.send_signal(signal.SIGTERM)
-
-    signal.signal(signal.SIGTERM, forward)
-    signal.signal(signal.SIGINT, forward)
-    try:
-        while proc.poll() is None:
-            time.sleep(args.poll_s)
-            result = report()
-            print(time.strftime("%H:%M:%S ") + summary_line(result), flush=True)
-            if args.stop_at != "none" and result["milestones"].get(args.stop_at) is not None and not stopped_early:
-                print(f"milestone {args.stop_at} reached: stopping the run (checkpoint first)", flush=True)
-                proc.send_signal(signal.SIGTERM)
-                stopped_early = True
-    finally:
-        if proc.poll() is None:
-            proc.wait()
-        log.close()
+    with (run_dir / "learn_to_walk.log").open("a") as log:
+        returncode, interrupted, stopped_early = supervise(train_cmd, log, on_poll, args.poll_s, args.max_restarts)
     result = report()
     if args.final_eval_episodes > 0 and not interrupted and (run_dir / "checkpoints").exists():
         result["final_eval"] = final_eval(run_dir, args.final_eval_episodes, seed=12345)
@@ -405,9 +388,62 @@ def drive_run(args, run_dir: Path, steps: int, extra: list[str]) -> dict:
     print(f"wrote {prefix.with_suffix('.json')} and {prefix.with_suffix('.png')}")
     if interrupted:
         raise SystemExit(130)
-    if proc.returncode not in (0, 130) and not stopped_early:
-        raise SystemExit(proc.returncode)
+    if returncode not in (0, 130) and not stopped_early:
+        raise SystemExit(returncode if returncode > 0 else 128 - returncode)
     return result
+
+
+def supervise(make_cmd, log, on_poll, poll_s: float, max_restarts: int) -> tuple[int, bool, bool]:
+    """Run ``make_cmd()`` (the training command) to its end, calling ``on_poll()`` every ``poll_s`` (True: stop it
+    with one SIGTERM, which lets it checkpoint); returns (exit code, interrupted by us, stopped by ``on_poll``).
+
+    A run that dies by a signal we did not send — a segfault in the GL driver, the kernel's OOM kill — is resumed
+    from its run directory by building the command again (``--resume`` then), up to ``max_restarts`` times: its
+    episodes are on disk, so a crash costs at most the learner's steps since the last checkpoint, and a days-long
+    run does not stop for one. An ordinary non-zero exit (a bad setting) is not retried: it would fail again.
+    Ctrl-C / SIGTERM to this script is forwarded as exactly one SIGTERM; a second one kills the run at once."""
+    interrupted: list[int] = []
+    current: list[subprocess.Popen] = []
+
+    def forward(signum, frame):
+        if interrupted or not current:  # a second signal (or one before the run started): stop now
+            if current:
+                current[-1].kill()
+            raise SystemExit(130)
+        interrupted.append(signum)
+        current[-1].send_signal(signal.SIGTERM)
+
+    previous = (signal.signal(signal.SIGTERM, forward), signal.signal(signal.SIGINT, forward))
+    stopped_early, restarts = False, 0
+    try:
+        while True:
+            cmd = make_cmd()
+            print(("resuming" if "--resume" in cmd else "starting") + ": " + " ".join(cmd), flush=True)
+            # its own session: Ctrl-C in the terminal reaches this script only, which forwards exactly one SIGTERM
+            current.append(subprocess.Popen(cmd, stdout=log, stderr=subprocess.STDOUT, start_new_session=True))
+            proc = current[-1]
+            try:
+                while proc.poll() is None:
+                    time.sleep(poll_s)
+                    if on_poll() and not stopped_early:
+                        proc.send_signal(signal.SIGTERM)
+                        stopped_early = True
+            finally:
+                if proc.poll() is None:
+                    proc.wait()
+            code = proc.returncode
+            if code >= 0 or interrupted or stopped_early or restarts >= max_restarts:
+                return code, bool(interrupted), stopped_early
+            restarts += 1
+            try:
+                name = signal.Signals(-code).name
+            except ValueError:
+                name = f"signal {-code}"
+            print(f"{time.strftime('%H:%M:%S')} the training process died by {name}: resuming it from its run "
+                  f"directory (restart {restarts} of {max_restarts})", flush=True)
+    finally:
+        signal.signal(signal.SIGTERM, previous[0])
+        signal.signal(signal.SIGINT, previous[1])
 
 
 def _hours_at(result: dict, env_steps: int | None) -> float | None:
@@ -555,6 +591,9 @@ def main(argv: list[str] | None = None) -> int:
                    help="with --eval-checkpoints: only the first checkpoint past each multiple of STEPS env steps "
                         "(e.g. 10000 with --checkpoint-every-steps 10000; default 0: every kept checkpoint)")
     p.add_argument("--eval-seed", type=int, default=777, help="seed of those evaluations (default: 777)")
+    p.add_argument("--max-restarts", type=int, default=5,
+                   help="resume a training process that died by a signal (segfault, OOM kill) up to this many "
+                        "times (default: 5)")
     args = p.parse_args(argv)
     try:
         args.seeds = parse_seeds(args.seeds)

@@ -3,6 +3,8 @@
 from __future__ import annotations
 
 import json
+import signal
+import sys
 
 import pytest
 
@@ -93,3 +95,43 @@ def test_checkpoint_milestones_evaluate_the_first_checkpoint_past_each_multiple_
     mtime = cache.stat().st_mtime_ns
     assert ltw.evaluate_checkpoints(run, episodes=1, seed=5, max_falls_per_min=1.0, every=100) == result
     assert cache.stat().st_mtime_ns == mtime  # nothing evaluated twice
+
+
+def _script(tmp_path, body: str) -> list[str]:
+    path = tmp_path / "train.py"
+    path.write_text(body)
+    return [sys.executable, str(path)]
+
+
+def test_a_training_process_killed_by_a_signal_is_resumed_and_a_bad_exit_is_not(ltw, tmp_path):
+    # a stand-in for `wildwalk train`: segfaults (as a GL driver can) on its first two starts, then finishes
+    marker = tmp_path / "starts"
+    cmd = _script(tmp_path, f"import os, signal, pathlib\n"
+                            f"p = pathlib.Path({str(marker)!r})\n"
+                            f"n = int(p.read_text()) if p.exists() else 0\n"
+                            f"p.write_text(str(n + 1))\n"
+                            f"if n < 2:\n    os.kill(os.getpid(), signal.SIGSEGV)\n")
+    with (tmp_path / "log").open("w") as log:
+        code, interrupted, stopped = ltw.supervise(lambda: cmd, log, lambda: False, 0.05, max_restarts=5)
+    assert (code, interrupted, stopped) == (0, False, False) and marker.read_text() == "3"
+
+    marker.unlink()
+    with (tmp_path / "log").open("w") as log:  # more crashes than restarts allowed: gives up with the crash
+        code, _, _ = ltw.supervise(lambda: cmd, log, lambda: False, 0.05, max_restarts=1)
+    assert code == -signal.SIGSEGV and marker.read_text() == "2"
+
+    bad = _script(tmp_path, "import sys\nsys.exit(2)\n")  # e.g. a bad setting: restarting would fail again
+    with (tmp_path / "log").open("w") as log:
+        code, _, _ = ltw.supervise(lambda: bad, log, lambda: False, 0.05, max_restarts=5)
+    assert code == 2
+
+
+def test_a_poll_that_asks_to_stop_sends_one_sigterm(ltw, tmp_path):
+    ready = tmp_path / "ready"
+    cmd = _script(tmp_path, "import pathlib, signal, sys, time\n"
+                            "signal.signal(signal.SIGTERM, lambda *a: sys.exit(0))\n"
+                            f"pathlib.Path({str(ready)!r}).touch()\n"
+                            "time.sleep(30)\nsys.exit(3)\n")
+    with (tmp_path / "log").open("w") as log:  # stop once it is up (its SIGTERM handler in place)
+        code, interrupted, stopped = ltw.supervise(lambda: cmd, log, ready.exists, 0.1, max_restarts=5)
+    assert (code, interrupted, stopped) == (0, False, True)
