@@ -100,6 +100,9 @@ class TrainConfig:
     # A larger court early in reset-free training (simulated OP3, inline runner; wildwalk.training.court_curriculum):
     # walls moved between episodes, never the robot; evaluations always use the run's court.
     court_curriculum: tuple[str, ...] = ()  # SCALE@STEPS,...: train in SCALE x the run's court until STEPS env steps
+    # A fall costing less early in training than task.fall_penalty: the learner's batches charge each fall in the
+    # replay (old ones too) the stage's penalty instead, exactly; the env and the episode files keep task.fall_penalty.
+    fall_penalty_ramp: tuple[str, ...] = ()  # PENALTY@STEPS,...: falls cost PENALTY until STEPS env steps
 
     def __post_init__(self) -> None:
         from wildwalk.envs import validate_env_name
@@ -122,25 +125,48 @@ class TrainConfig:
         if self.init_from is not None and not (isinstance(self.init_from, str) and self.init_from.strip()):
             raise ConfigError("init_from", self.init_from, "a run directory or checkpoint file, or none")
         court_stages(self.court_curriculum)  # a ConfigError naming the bad stage
+        fall_penalty_stages(self.fall_penalty_ramp)
+
+
+def schedule_stages(name: str, stages: tuple[str, ...], values: str, ok: Any,
+                    example: str) -> tuple[tuple[float, int], ...]:
+    """A schedule setting (``VALUE@STEPS,...``: VALUE until the run has STEPS env steps, then the next stage, after
+    the last the run's own setting) as (value, until_env_steps) pairs, checked: ``ok(value)`` (``values`` says
+    which in the error), env steps rising. One format for every schedule, so that each reads the same way."""
+    allowed = f"VALUE@STEPS stages with values {values} and rising env steps, e.g. {example} (or none)"
+    if isinstance(stages, str) or not isinstance(stages, (tuple, list)):
+        raise ConfigError(name, stages, allowed)
+    out, last = [], 0
+    for stage in stages:
+        try:
+            value_text, steps_text = str(stage).split("@")
+            value, steps = float(value_text), int(float(steps_text))
+        except ValueError:
+            raise ConfigError(name, stage, allowed) from None
+        if not (math.isfinite(value) and ok(value)) or steps <= last:
+            raise ConfigError(name, stage, allowed)
+        out.append((value, steps))
+        last = steps
+    return tuple(out)
 
 
 def court_stages(curriculum: tuple[str, ...]) -> tuple[tuple[float, int], ...]:
-    """``train.court_curriculum`` as (scale, until_env_steps) pairs, checked: scales in (0, 5], env steps rising."""
-    allowed = "SCALE@STEPS stages with scales in (0, 5] and rising env steps, e.g. 2@40000,1.5@80000 (or none)"
-    if isinstance(curriculum, str) or not isinstance(curriculum, (tuple, list)):
-        raise ConfigError("court_curriculum", curriculum, allowed)
-    stages, last = [], 0
-    for stage in curriculum:
-        try:
-            scale_text, steps_text = str(stage).split("@")
-            scale, steps = float(scale_text), int(float(steps_text))
-        except ValueError:
-            raise ConfigError("court_curriculum", stage, allowed) from None
-        if not (0 < scale <= 5 and math.isfinite(scale)) or steps <= last:
-            raise ConfigError("court_curriculum", stage, allowed)
-        stages.append((scale, steps))
-        last = steps
-    return tuple(stages)
+    """``train.court_curriculum`` as (scale, until_env_steps) pairs."""
+    return schedule_stages("court_curriculum", curriculum, "in (0, 5]", lambda v: 0 < v <= 5, "2@40000,1.5@80000")
+
+
+def fall_penalty_stages(ramp: tuple[str, ...]) -> tuple[tuple[float, int], ...]:
+    """``train.fall_penalty_ramp`` as (penalty, until_env_steps) pairs."""
+    return schedule_stages("fall_penalty_ramp", ramp, ">= 0", lambda v: v >= 0, "20@60000,50@90000")
+
+
+def scheduled(stages: tuple[tuple[float, int], ...], env_steps: int, final: float) -> float:
+    """A schedule's value at ``env_steps``: the first stage whose env-step bound is not yet reached, else ``final``
+    (the run's own setting)."""
+    for value, until in stages:
+        if env_steps < until:
+            return value
+    return final
 
 
 def _int_at_least(obj: Any, name: str, low: int) -> None:
@@ -160,6 +186,9 @@ class RunConfig:
     sim: Any = dataclasses.field(default_factory=lambda: SimConfig() if SimConfig is not None else None)
 
     def __post_init__(self) -> None:
+        if self.train.fall_penalty_ramp and self.train.env != "op3-court":
+            raise ConfigError("train.fall_penalty_ramp", list(self.train.fall_penalty_ramp),
+                              "none here: it ramps the OP3 court's task.fall_penalty")
         # train.location / train.context name a place and a context the simulator must know
         if self.sim is not None and self.train.env == "op3-court":
             for name in ("location", "context"):

@@ -104,3 +104,29 @@ def test_sampling_is_uniform_over_transitions_not_episodes():
 def test_empty_buffer_refuses_to_sample():
     with pytest.raises(ValueError):
         ReplayBuffer(capacity_steps=10).sample(1)
+
+
+@pytest.mark.parametrize("n_step", [1, 3, 5])
+def test_a_terminal_reward_at_sampling_equals_one_paid_when_collected(n_step):
+    """train.fall_penalty_ramp's mechanism: adding x to every termination's reward as it is drawn gives exactly the
+    batches of a replay whose terminations were paid x more when collected — and truncations are left alone."""
+    rng = np.random.default_rng(4)
+    episodes = [make_episode(rng, length, term, i) for i, (length, term) in
+                enumerate([(1, True), (7, False), (3, True), (12, True), (2, False)])]
+    paid = []
+    for e in episodes:
+        rewards = e.rewards.copy()
+        rewards[e.discounts == 0] += -30.0
+        paid.append(Episode(e.observations, e.actions, rewards, e.discounts, e.info))
+    drawn, collected, plain = (ReplayBuffer(1000, n_step=n_step, discount=0.9, seed=2) for _ in range(3))
+    for a, b in zip(episodes, paid):
+        drawn.insert(a)
+        collected.insert(b)
+        plain.insert(a)
+    x, y, z = drawn.sample(3000, terminal_reward=-30.0), collected.sample(3000), plain.sample(3000)
+    np.testing.assert_allclose(x.reward, y.reward, rtol=0, atol=1e-5)  # the stored rewards are float32
+    np.testing.assert_array_equal(x.discount, y.discount)
+    ends = z.discount == 0  # draws whose n-step window reaches a termination
+    assert ends.any() and (~ends).any()
+    np.testing.assert_array_equal(x.reward[~ends], z.reward[~ends])  # the others keep the stored rewards
+    assert np.all(x.reward[ends] < z.reward[ends] - 1e-3)

@@ -120,8 +120,12 @@ class ReplayBuffer:
             self._index_cache = (starts, lengths, np.cumsum(lengths))
         return self._index_cache
 
-    def sample(self, batch_size: int) -> Batch:
+    def sample(self, batch_size: int, terminal_reward: float = 0.0) -> Batch:
         """``batch_size`` transitions drawn uniformly (with replacement) from all stored transitions.
+
+        ``terminal_reward`` is added to the reward of every terminating step (discount 0) as it is drawn — the
+        stored rewards are not changed — so that a schedule of what a termination costs (``train.fall_penalty_ramp``)
+        applies to every transition in the replay alike, old and new, exactly as if it had been paid when collected.
 
         For a draw at step t of an episode of length T, k = min(n, T − t) and
           reward   = Σ_{i<k} γ^i (Π_{j<i} d_{t+j}) r_{t+i}
@@ -144,6 +148,8 @@ class ReplayBuffer:
             inside = offsets[None, :] < k[:, None]
             r = np.where(inside, self._rew[window], 0.0).astype(np.float64)
             d = np.where(inside, self._disc[window], 1.0).astype(np.float64)
+            if terminal_reward:
+                r += terminal_reward * (d == 0.0)
             survive = np.cumprod(np.concatenate([np.ones((batch_size, 1)), d[:, :-1]], axis=1), axis=1)
             reward = np.sum(self._gammas[None, : self.n_step] * survive * r, axis=1)
             discount = self._gammas[k] * np.prod(d, axis=1)

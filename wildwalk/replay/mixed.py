@@ -54,6 +54,7 @@ class MixedSampler:
     def num_steps(self) -> int:
         return self.own.num_steps
 
-    def sample(self, batch_size: int) -> Batch:
+    def sample(self, batch_size: int, terminal_reward: float = 0.0) -> Batch:
         k = prior_share(batch_size, self.fraction)
-        return concatenate([self.own.sample(batch_size - k), self.prior.sample(k)])
+        return concatenate([self.own.sample(batch_size - k, terminal_reward),
+                            self.prior.sample(k, terminal_reward)])

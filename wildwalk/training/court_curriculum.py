@@ -17,16 +17,9 @@ from typing import Any, Callable
 import gymnasium
 import numpy as np
 
+from wildwalk.config import scheduled
 from wildwalk.errors import ConfigError
 from wildwalk.sim.locations import get_location
-
-
-def court_scale(stages: tuple[tuple[float, int], ...], env_steps: int) -> float:
-    """The court's scale at ``env_steps``: the first stage whose env-step bound is not yet reached, else 1."""
-    for scale, until in stages:
-        if env_steps < until:
-            return scale
-    return 1.0
 
 
 class CourtCurriculum(gymnasium.Wrapper):
@@ -48,7 +41,7 @@ class CourtCurriculum(gymnasium.Wrapper):
         self._env_steps = env_steps
 
     def target_size(self) -> tuple[float, float]:
-        scale = court_scale(self._stages, int(self._env_steps()))
+        scale = scheduled(self._stages, int(self._env_steps()), 1.0)
         return (self._base[0] * scale, self._base[1] * scale)
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):

@@ -32,7 +32,7 @@ from typing import Any
 import numpy as np
 
 from wildwalk.actor import Actor
-from wildwalk.config import RunConfig, evaluation_config
+from wildwalk.config import RunConfig, evaluation_config, fall_penalty_stages, scheduled
 from wildwalk.builders import (EVAL_ACTOR_INDEX, actor_seed, build_agent, build_env, build_exploration,
                                build_training_env)
 from wildwalk.errors import WildwalkError
@@ -132,6 +132,7 @@ class InlineRunner:
         # Prior episodes of earlier runs: a second, read-only replay mixed into every batch; never given this run's.
         self.prior = self._load_prior()
         self.sampler = self.replay if self.prior is None else MixedSampler(self.replay, self.prior, r.prior_fraction)
+        self._fall_penalty_stages = fall_penalty_stages(t.fall_penalty_ramp)
         self.limiter = RateLimiter(r.sgd_per_env_step, r.min_replay_steps, r.actors_wait, env_steps, sgd_steps)
         self.metrics = MetricsLogger(self.paths.root)
         self.health = HealthMonitor()  # live joint health per robot: warning rows as a joint crosses its threshold
@@ -511,8 +512,10 @@ class InlineRunner:
                     # A full chunk runs as one jitted call; a remainder (the end of the run) step by step, so that
                     # only two step functions are ever compiled.
                     sizes = [chunk] if granted == chunk else [1] * granted
+                    terminal_reward = self._terminal_reward()
                     for size in sizes:
-                        batches = [self.sampler.sample(self.config.dmpo.batch_size) for _ in range(size)]
+                        batches = [self.sampler.sample(self.config.dmpo.batch_size, terminal_reward)
+                                   for _ in range(size)]
                         with self._learner_lock:
                             learner_metrics = self.agent.learner.step_many(batches)
                         for k, v in learner_metrics.items():
@@ -577,6 +580,14 @@ class InlineRunner:
 
         return {sig: signal.signal(sig, request_stop) for sig in (signal.SIGINT, signal.SIGTERM)}
 
+    def _terminal_reward(self) -> float:
+        """What the learner's batches add to each fall's reward now: the stored rewards charge task.fall_penalty,
+        ``train.fall_penalty_ramp`` may ask for less so far (0 without a ramp)."""
+        if not self._fall_penalty_stages:
+            return 0.0
+        final = self.config.task.fall_penalty
+        return final - scheduled(self._fall_penalty_stages, self.limiter.env_steps, final)
+
     def _log_learner(self, sums: dict, count: int, dt: float, env0: int, sgd0: int) -> None:
         row = {f"{k}": v / count for k, v in sums.items()} if count else {}
         row.update(
@@ -590,4 +601,6 @@ class InlineRunner:
         )
         if self.prior is not None:
             row["prior_replay_steps"] = self.prior.num_steps
+        if self._fall_penalty_stages:
+            row["fall_penalty"] = self.config.task.fall_penalty - self._terminal_reward()
         self.metrics.write(row, tb_prefix="learner", tb_step=self.limiter.env_steps)
