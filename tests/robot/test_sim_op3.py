@@ -182,13 +182,20 @@ def test_config_errors_name_the_field():
             SimConfig(**kwargs)
 
 
-def test_render_speed_on_one_core():
-    """The hard target, 1,000 frames/s, is measured by ``python -m wildwalk.sim.bench`` on an idle core (about
-    2,000 here). This guard is set low enough to hold on a machine shared with other jobs, and still catches the
-    known regressions: shadows/reflections on or a finely gridded floor plane cost 3-20x."""
-    from wildwalk.sim.bench import render_fps
+def test_the_court_is_drawn_without_what_made_rendering_slow(robot):
+    """Rendering speed is measured by ``wildwalk bench`` (``python -m wildwalk.sim.bench``: ~2,000 frames/s on an idle
+    core, target 1,000), not timed here; this checks the model settings whose loss cost 3-20x in llvmpipe before:
+    no shadows, no reflections, one quad per box face, and planes drawn as one cell instead of a fine grid."""
+    import mujoco
 
-    assert render_fps(frames=200, runs=3) > 300
+    from wildwalk.sim.arena import PLANE_GRID
+
+    m = robot.model
+    assert not m.light_castshadow.any()
+    assert float(m.mat_reflectance.max()) == 0.0
+    assert m.vis.quality.numquads == 1
+    planes = m.geom_type == mujoco.mjtGeom.mjGEOM_PLANE
+    assert planes.sum() >= 6 and np.all(m.geom_size[planes, 2] == PLANE_GRID)
 
 
 def test_own_body_is_visible_to_the_camera(robot):
