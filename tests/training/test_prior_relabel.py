@@ -170,3 +170,27 @@ def test_reward_inputs_that_do_not_fit_are_refused_naming_the_file(tmp_path, sim
     with pytest.raises(PriorDataError, match=r"ep-0000000000-\w+\.npz: its reward cannot be recomputed: .*non-finite"):
         load_prior(blind().replace("replay", prior_episodes=(str(prior),)), obs_space, act_space,
                    own_episodes=tmp_path / "x")
+
+
+def test_a_resume_with_a_changed_reward_replays_the_runs_own_episodes_as_the_reward_now_pays(tmp_path, sim_episodes):
+    """--resume --task-fall-penalty X (or any reward setting) must not leave the old rewards in replay beside the new
+    ones: the run's own episodes are recomputed from their reward inputs, exactly, on every resume."""
+    import warnings
+
+    from wildwalk.training.inline import InlineRunner
+
+    default, changed, _, _ = sim_episodes
+    run = stored_run(tmp_path / "run", blind(), default)
+
+    def replayed(config):
+        with warnings.catch_warnings():
+            warnings.simplefilter("ignore")  # no checkpoint yet: a fresh learner, said by a warning
+            runner = InlineRunner(config, run, resume=True, quiet=True)
+        batch = runner.replay.sample(4000)
+        return runner._relabelled_on_resume, set(np.round(batch.reward, 5))
+
+    count, rewards = replayed(blind())
+    assert count == 0 and rewards <= set(np.round(np.concatenate([e.rewards for e in default]), 5))
+    count, rewards = replayed(blind(**CHANGED))
+    wanted = set(np.round(np.concatenate([e.rewards for e in changed]), 5))
+    assert count == len(default) and rewards <= wanted and len(rewards) > 10

@@ -35,7 +35,8 @@ class CorruptCheckpointWarning(UserWarning):
 # Settings a resumed run must keep: they fix the observation and action spaces or the networks' shapes, so the
 # episodes on disk and the checkpoint only fit them. Everything else (steps, ratio, intervals, rates) may change.
 RESUME_FIXED_FIELDS = (
-    "train.env", "train.agent", "task.history_length", "task.clock_period_s", "dmpo.num_atoms",
+    "train.env", "train.agent", "task.history_length", "task.clock_period_s", "task.heading_window_s",
+    "dmpo.num_atoms",
     "dmpo.policy_hidden", "dmpo.critic_hidden", "dmpo.critic_layer_norm", "dmpo.encoder_channels",
     "dmpo.encoder_res_blocks",
     "dmpo.encoder_embedding", "dmpo.encoder_stem", "dmpo.encoder_stem_factor",

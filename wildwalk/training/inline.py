@@ -180,6 +180,7 @@ class InlineRunner:
     def _restore(self) -> tuple[int, int, int, float, float]:
         """(env steps, sgd steps, episodes, elapsed seconds, experiment seconds) for a fresh or a resumed run."""
         self._initialised_from = None  # train.init_from's checkpoint, when this start used it
+        self._relabelled_on_resume = 0  # resumed episodes whose rewards the run's task now pays otherwise
         self._checkpoint_prior_rng = None
         if not self.resume:
             self._init_networks()
@@ -230,7 +231,7 @@ class InlineRunner:
                 log.warning(message)
                 warnings.warn(message, CorruptEpisodeWarning, stacklevel=2)
                 continue
-            self.replay.insert(episode)
+            self.replay.insert(self._paid_as_now(episode))
         if refused and len(refused) == len(to_load):
             raise WildwalkError(f"--resume: none of the {len(to_load)} episode files loaded fits this run "
                                 f"(config.json or the code changed?); first: {refused[0]}")
@@ -470,6 +471,10 @@ class InlineRunner:
             self.progress.log(f"resumed {self.paths.root}: {self.limiter.env_steps:,} env steps from "
                               f"{len(self.store)} episode files, {self.limiter.sgd_steps:,} SGD steps from the "
                               "last checkpoint")
+            if self._relabelled_on_resume:
+                self.progress.log(f"{self._relabelled_on_resume:,} resumed episodes were paid under other reward "
+                                  "settings: their rewards are recomputed for this run's task (from the reward inputs "
+                                  "their files keep)")
             owed = self.limiter.allowed_sgd_steps() - self.limiter.sgd_steps
             if self.limiter.actors_wait and owed > 0:
                 # The ratio is over the whole run: raising it on resume makes the actors wait at once, and the
@@ -579,6 +584,25 @@ class InlineRunner:
             self._stop_requested.set()
 
         return {sig: signal.signal(sig, request_stop) for sig in (signal.SIGINT, signal.SIGTERM)}
+
+    def _paid_as_now(self, episode: Episode) -> Episode:
+        """A resumed episode with the rewards this run's task pays, recomputed exactly from the reward inputs its
+        file keeps (:mod:`wildwalk.task.relabel`). Why: a resume may change a reward setting (``--task-fall-penalty``
+        and the like are flags like any other), and a replay holding the old and the new rewards side by side would
+        teach the critic two tasks at once; recomputing each time, from the file, stays right across any number of
+        resumes. Files without the inputs (older versions) and ``gym:`` runs keep the rewards they were stored with."""
+        if self.config.train.env != "op3-court":
+            return episode
+        from wildwalk.task.relabel import EXTRA_KEY, missing_for, relabel
+
+        stored = episode.extras.get(EXTRA_KEY)
+        if stored is None or missing_for(stored, self.config.task) is not None or len(stored) != len(episode):
+            return episode
+        rewards = relabel(stored, self.config.task).astype(np.float32)
+        if np.allclose(rewards, episode.rewards, rtol=0, atol=1e-5):  # paid as now (float32 storage)
+            return episode
+        self._relabelled_on_resume += 1
+        return dataclasses.replace(episode, rewards=rewards)
 
     def _terminal_reward(self) -> float:
         """What the learner's batches add to each fall's reward now: the stored rewards charge task.fall_penalty,
