@@ -271,12 +271,12 @@ class SimOP3:
         the next step continues the same motion."""
         size = (float(court_size[0]), float(court_size[1]))
         candidate = dataclasses.replace(self.config, court_size=size)  # checks the sizes (ConfigError)
-        if self.world.layout.extra_wall is not None:
-            raise ConfigError("context", candidate.context, "a context without the extra wall (its place in a "
-                                                            "resized court is not defined)")
         shift = np.zeros(2)
         if self.world.layout.half_x * 2 == size[0] and self.world.layout.half_y * 2 == size[1]:
             return shift
+        if self.world.layout.extra_wall is not None:
+            raise ConfigError("context", candidate.context, "a context without the extra wall (its place in a "
+                                                            "resized court is not defined)")
         world = build_world(get_location(candidate.location), get_context(candidate.context), size,
                             candidate.timestep)
         reach = np.array([world.layout.half_x, world.layout.half_y]) - candidate.start_margin

@@ -45,12 +45,8 @@ class CourtCurriculum(gymnasium.Wrapper):
         return (self._base[0] * scale, self._base[1] * scale)
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None):
-        robot = self.env.unwrapped.robot
-        target = self.target_size()
-        layout = robot.world.layout
-        shift = 0.0
-        if (2 * layout.half_x, 2 * layout.half_y) != target:
-            shift = float(np.linalg.norm(robot.set_court_size(target)))
+        # set_court_size does nothing (a zero shift) while the court already has the target size
+        shift = float(np.linalg.norm(self.env.unwrapped.robot.set_court_size(self.target_size())))
         obs, info = self.env.reset(seed=seed, options=options)
         layout = self.env.unwrapped.robot.world.layout
         info["court"] = {"side_x": 2 * layout.half_x, "side_y": 2 * layout.half_y, "pen_shift": shift}
