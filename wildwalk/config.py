@@ -103,6 +103,9 @@ class TrainConfig:
     # A fall costing less early in training than task.fall_penalty: the learner's batches charge each fall in the
     # replay (old ones too) the stage's penalty instead, exactly; the env and the episode files keep task.fall_penalty.
     fall_penalty_ramp: tuple[str, ...] = ()  # PENALTY@STEPS,...: falls cost PENALTY until STEPS env steps
+    # Inline runner, simulation (wildwalk.training.lockstep): slower (collection and learning no longer overlap), but
+    # two runs of one config and seed compute the same run, so that one seed can compare two settings.
+    lockstep: bool = False  # true: rounds of one episode per actor, then the learner's steps: a seed is one run
 
     def __post_init__(self) -> None:
         from wildwalk.envs import validate_env_name
@@ -124,6 +127,8 @@ class TrainConfig:
                 raise ConfigError(name, v, "a finite number of seconds > 0")
         if self.init_from is not None and not (isinstance(self.init_from, str) and self.init_from.strip()):
             raise ConfigError("init_from", self.init_from, "a run directory or checkpoint file, or none")
+        if not isinstance(self.lockstep, bool):
+            raise ConfigError("lockstep", self.lockstep, "true | false")
         court_stages(self.court_curriculum)  # a ConfigError naming the bad stage
         fall_penalty_stages(self.fall_penalty_ramp)
 

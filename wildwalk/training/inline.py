@@ -7,7 +7,9 @@ Roles, as in Acme, talk only through narrow interfaces:
   episode to ``RUN/episodes/`` (durable, atomic) *before* it enters replay and is counted;
 * **replay** (:class:`~wildwalk.replay.ReplayBuffer`) samples n-step batches;
 * the **rate limiter** lets the learner (this process's main thread) take a gradient step only while
-  ``sgd_steps < ratio × env_steps``; actors never wait unless ``replay.actors_wait`` (simulation) is set.
+  ``sgd_steps < ratio × env_steps``; actors never wait unless ``replay.actors_wait`` (simulation) is set;
+* with ``train.lockstep`` actors and learner take turns in rounds (:mod:`wildwalk.training.lockstep`): the learner
+  thread then takes the actors' episodes into replay itself, in actor order, so that a seed is one run.
 
 The learner checkpoints every ``checkpoint_interval_s``, each ``checkpoint_every_steps`` env steps (if set) and at
 exit (also on Ctrl-C / SIGTERM). ``resume=True``
@@ -23,6 +25,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import queue
 import signal
 import threading
 import time
@@ -41,6 +44,7 @@ from wildwalk.replay import EpisodeStore, RateLimiter, ReplayBuffer
 from wildwalk.replay.mixed import MixedSampler
 from wildwalk.training.checkpoint import CheckpointDir
 from wildwalk.training.evaluation import episode_row
+from wildwalk.training.lockstep import FrozenWeights, Rounds
 from wildwalk.training.metrics import MetricsLogger, read_metrics
 from wildwalk.training.progress import TrainingProgress
 from wildwalk.types import Episode
@@ -110,6 +114,9 @@ class InlineRunner:
                  local_actors: int | None = None):
         from wildwalk.training import prior_data
 
+        if config.train.lockstep and local_actors == 0:  # refused before the run directory is touched
+            raise WildwalkError("train.lockstep takes turns with the inline runner's own actor threads; Ray actors "
+                                "and gateway robots never wait for a round: drop the setting or use --runner inline")
         self.config = config = prior_data.absolute_paths(config)
         self.paths = RunPaths(Path(run_dir))
         self.resume = resume
@@ -145,6 +152,11 @@ class InlineRunner:
         # come only through insert_episode, from the gateway or Ray actors), and a stop request from another thread.
         self.local_actors = t.actors if local_actors is None else int(local_actors)
         self._stop_requested = threading.Event()
+        # train.lockstep: rounds of one episode per actor, then the learner's steps (wildwalk.training.lockstep);
+        # the evaluator then gets copies of the weights at round boundaries through _eval_requests.
+        self.rounds = Rounds(self.local_actors) if t.lockstep else None
+        self._eval_requests: queue.Queue = queue.Queue()
+        self._eval_requests_closed = threading.Event()
         self._intake = threading.Condition()  # insert_episode calls in flight, and whether new ones are refused
         self._intake_busy, self._intake_closed = 0, False
         eval_every = t.eval_every_steps
@@ -350,18 +362,20 @@ class InlineRunner:
         """Ask a running :meth:`run` (in another thread) to stop as if interrupted: checkpoint, then return."""
         self._stop_requested.set()
 
-    def _collect(self, episode: Episode, evaluation: bool = False) -> None:
+    def _collect(self, episode: Episode, evaluation: bool = False, counters: tuple[int, int] | None = None) -> None:
         """An episode's way in: disk first (nothing lost), then replay and the counters, then the logs.
 
         Everything that reads the episode's content (its metrics row) happens before the write: a failure there
-        then leaves no file behind, and a sender's retry cannot store a copy per try."""
+        then leaves no file behind, and a sender's retry cannot store a copy per try. ``counters``: the (env, SGD)
+        steps an evaluation's weights were taken at (lockstep), else the counts as the episode arrives."""
         episode.info["eval"] = evaluation
         row = {**episode_row(episode), "time": self.elapsed(), "eval": evaluation}
         if row.get("experiment_time") is not None:  # continued across resumes, like "time"
             row["experiment_time"] += self._experiment_offset
         self.store.write(episode)
         if evaluation:
-            row.update(env_steps=self.limiter.env_steps, sgd_steps=self.limiter.sgd_steps)
+            env_steps, sgd_steps = counters or (self.limiter.env_steps, self.limiter.sgd_steps)
+            row.update(env_steps=env_steps, sgd_steps=sgd_steps)
             self.metrics.write(row, tb_prefix="eval", tb_step=self.limiter.env_steps)
             return
         if not episode.info.get("invalid", False):
@@ -411,10 +425,18 @@ class InlineRunner:
         actor = Actor(env, self._make_policy(), self.weights, actor_id=index, seed=actor_seed(t.seed, index),
                       location=t.location or getattr(env.unwrapped, "location", None),
                       exploration=build_exploration(self.config))
+        done = 0  # episodes run (lockstep: the rounds this actor has had)
         try:
             while not self._abort.is_set():
                 if self._collect_done.is_set():
                     break
+                if self.rounds is not None:
+                    if not self.rounds.wait_turn(done, timeout=0.5):
+                        continue
+                    # _collect_done may have been set while this actor waited: the round is then never opened
+                    self.rounds.hand_in(index, actor.run_episode(stop=self._abort))
+                    done += 1
+                    continue
                 if not self.limiter.wait_for_actor(timeout=0.5):
                     continue
                 self._collect(actor.run_episode(stop=self._abort))
@@ -434,6 +456,8 @@ class InlineRunner:
         every run ends with the evaluation of the policy it trained up to then."""
         t = self.config.train
         evaluator = None
+        if self.rounds is not None:
+            return self._eval_lockstep()
         try:
             while not self._abort.is_set():
                 finished = self._collect_done.is_set() and not any(th.is_alive() for th in actors)
@@ -456,6 +480,55 @@ class InlineRunner:
         finally:
             if evaluator is not None:
                 evaluator.env.close()
+
+    def _eval_lockstep(self) -> None:
+        """The evaluator in lockstep: each request is a copy of the weights at a round boundary (taken by the
+        learner, which decides when an evaluation is due), so what is evaluated and the row's env steps are the same
+        in every run of the seed. It ends once the learner says no request will follow and none is left."""
+        t = self.config.train
+        evaluator, frozen = None, FrozenWeights()
+        try:
+            while not self._abort.is_set():
+                try:
+                    env_steps, sgd_steps, weights = self._eval_requests.get(timeout=0.2)
+                except queue.Empty:
+                    # closed is set after the last put: seen closed, an empty queue has nothing more coming
+                    if self._eval_requests_closed.is_set() and self._eval_requests.empty():
+                        break
+                    continue
+                if evaluator is None:
+                    seed = actor_seed(t.seed, EVAL_ACTOR_INDEX)
+                    eval_env = build_env(evaluation_config(self.config), seed=seed)
+                    evaluator = Actor(eval_env, self._make_policy(), frozen, actor_id="eval", seed=seed,
+                                      location=t.location or getattr(eval_env.unwrapped, "location", None))
+                frozen.set(weights)
+                for _ in range(t.eval_episodes):
+                    self._collect(evaluator.run_episode(deterministic=True, stop=self._abort), evaluation=True,
+                                  counters=(env_steps, sgd_steps))
+        except BaseException as exc:  # noqa: BLE001 — reported by the learner thread, which stops the run
+            self._errors.append(exc)
+        finally:
+            if evaluator is not None:
+                evaluator.env.close()
+
+    def _lockstep_turn(self) -> None:
+        """The learner's side of a lockstep round (called between its steps): take the round's episodes once all
+        are in; once it has taken every step they entitle it to, ask for a due evaluation and open the next round
+        (or, collection done, tell the evaluator nothing more comes)."""
+        rounds = self.rounds
+        if rounds.open:
+            episodes = rounds.take(timeout=0.1)
+            for episode in episodes or ():
+                self._collect(episode)  # in actor order: replay's content and the counters are the same every run
+            return
+        if self.replay.num_steps and self.limiter.sgd_steps < self.limiter.allowed_sgd_steps():
+            return  # this round's steps are still being taken
+        if self._eval_due():
+            self._eval_requests.put((self.limiter.env_steps, self.limiter.sgd_steps, self.weights.get_weights()))
+        if self._collect_done.is_set():
+            self._eval_requests_closed.set()
+        else:
+            rounds.open_next()
 
     def _make_policy(self):
         with self._learner_lock:
@@ -508,6 +581,8 @@ class InlineRunner:
                     raise KeyboardInterrupt
                 if self._errors:
                     raise self._errors[0]
+                if self.rounds is not None:
+                    self._lockstep_turn()
                 done_collecting = self._collect_done.is_set() and not any(th.is_alive() for th in threads)
                 owed = self.limiter.sgd_steps < self.limiter.allowed_sgd_steps()
                 if done_collecting and (not owed or not self.replay.num_steps):
@@ -547,6 +622,9 @@ class InlineRunner:
             self.limiter.close()
             for th in threads:
                 th.join()
+            if self.rounds is not None:  # a round stopped part-way: its episodes are kept all the same
+                for episode in self.rounds.drain():
+                    self._collect(episode)
             self._close_intake()
             if count:
                 self._log_learner(sums, count, time.monotonic() - last_log, log_env, log_sgd)
