@@ -81,6 +81,9 @@ class RunPaths:
         return self.root / "prior.json"
 
 
+# What InlineRunner._next_evaluation answers when no evaluation is due now, or none will be.
+_EVAL_WAIT, _EVAL_DONE = "wait", "done"
+
 # A second stop signal this soon after the first is the same request delivered twice (see _defer_stop_signals).
 DUPLICATE_SIGNAL_S = 2.0
 
@@ -455,61 +458,56 @@ class InlineRunner:
         It ends once collection has: an evaluation that falls due with the last training episode still runs, so
         every run ends with the evaluation of the policy it trained up to then."""
         t = self.config.train
-        evaluator = None
-        if self.rounds is not None:
-            return self._eval_lockstep()
+        evaluator, frozen = None, FrozenWeights()
         try:
             while not self._abort.is_set():
-                finished = self._collect_done.is_set() and not any(th.is_alive() for th in actors)
-                # _eval_due() advances the schedule when it answers yes: ask once per pass, and once more after the
-                # actors have finished (their last episode may have made an evaluation due).
-                if not self._eval_due():
-                    if finished:
-                        break
-                    self._abort.wait(0.2)
+                due = self._next_evaluation(actors)
+                if due is _EVAL_DONE:
+                    break
+                if due is _EVAL_WAIT:
                     continue
+                counters, weights = due
                 if evaluator is None:
                     seed = actor_seed(t.seed, EVAL_ACTOR_INDEX)
                     eval_env = build_env(evaluation_config(self.config), seed=seed)
-                    evaluator = Actor(eval_env, self._make_policy(), self.weights, actor_id="eval", seed=seed,
+                    evaluator = Actor(eval_env, self._make_policy(), self.weights if weights is None else frozen,
+                                      actor_id="eval", seed=seed,
                                       location=t.location or getattr(eval_env.unwrapped, "location", None))
+                if weights is not None:
+                    frozen.set(weights)
                 for _ in range(t.eval_episodes):
-                    self._collect(evaluator.run_episode(deterministic=True, stop=self._abort), evaluation=True)
+                    self._collect(evaluator.run_episode(deterministic=True, stop=self._abort), evaluation=True,
+                                  counters=counters)
         except BaseException as exc:  # noqa: BLE001 — reported by the learner thread, which stops the run
             self._errors.append(exc)
         finally:
             if evaluator is not None:
                 evaluator.env.close()
 
-    def _eval_lockstep(self) -> None:
-        """The evaluator in lockstep: each request is a copy of the weights at a round boundary (taken by the
-        learner, which decides when an evaluation is due), so what is evaluated and the row's env steps are the same
-        in every run of the seed. It ends once the learner says no request will follow and none is left."""
-        t = self.config.train
-        evaluator, frozen = None, FrozenWeights()
-        try:
-            while not self._abort.is_set():
-                try:
-                    env_steps, sgd_steps, weights = self._eval_requests.get(timeout=0.2)
-                except queue.Empty:
-                    # closed is set after the last put: seen closed, an empty queue has nothing more coming
-                    if self._eval_requests_closed.is_set() and self._eval_requests.empty():
-                        break
-                    continue
-                if evaluator is None:
-                    seed = actor_seed(t.seed, EVAL_ACTOR_INDEX)
-                    eval_env = build_env(evaluation_config(self.config), seed=seed)
-                    evaluator = Actor(eval_env, self._make_policy(), frozen, actor_id="eval", seed=seed,
-                                      location=t.location or getattr(eval_env.unwrapped, "location", None))
-                frozen.set(weights)
-                for _ in range(t.eval_episodes):
-                    self._collect(evaluator.run_episode(deterministic=True, stop=self._abort), evaluation=True,
-                                  counters=(env_steps, sgd_steps))
-        except BaseException as exc:  # noqa: BLE001 — reported by the learner thread, which stops the run
-            self._errors.append(exc)
-        finally:
-            if evaluator is not None:
-                evaluator.env.close()
+    def _next_evaluation(self, actors: list[threading.Thread]):
+        """The evaluation due now as (counters, weights), else _EVAL_WAIT (after a short wait) or _EVAL_DONE.
+
+        Free-running: due when the env steps pass the next multiple of ``eval_every_steps`` (asked here, which
+        advances the schedule), acting with the learner's weights as each episode starts, rows at the counts as
+        they are written (None, None). In lockstep: the learner decides at a round boundary and hands over a copy of
+        the weights and the counts there, so what is evaluated is the same in every run of the seed."""
+        if self.rounds is not None:
+            try:
+                env_steps, sgd_steps, weights = self._eval_requests.get(timeout=0.2)
+            except queue.Empty:
+                # closed is set after the last put: seen closed, an empty queue has nothing more coming
+                closed = self._eval_requests_closed.is_set() and self._eval_requests.empty()
+                return _EVAL_DONE if closed else _EVAL_WAIT
+            return (env_steps, sgd_steps), weights
+        finished = self._collect_done.is_set() and not any(th.is_alive() for th in actors)
+        # _eval_due() advances the schedule when it answers yes: ask once per pass, and once more after the actors
+        # have finished (their last episode may have made an evaluation due).
+        if self._eval_due():
+            return None, None
+        if finished:
+            return _EVAL_DONE
+        self._abort.wait(0.2)
+        return _EVAL_WAIT
 
     def _lockstep_turn(self) -> None:
         """The learner's side of a lockstep round (called between its steps): take the round's episodes once all
