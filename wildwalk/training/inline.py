@@ -680,27 +680,31 @@ class InlineRunner:
         self._relabelled_on_resume += 1
         return dataclasses.replace(episode, rewards=rewards)
 
-    def _terminal_reward(self) -> float:
-        """What the learner's batches add to each fall's reward now: the stored rewards charge task.fall_penalty,
-        ``train.fall_penalty_ramp`` may ask for less so far (0 without a ramp)."""
+    def _terminal_reward(self, env_steps: int | None = None) -> float:
+        """What the learner's batches add to each fall's reward at ``env_steps`` (default: now): the stored rewards
+        charge task.fall_penalty, ``train.fall_penalty_ramp`` may ask for less so far (0 without a ramp)."""
         if not self._fall_penalty_stages:
             return 0.0
         final = self.config.task.fall_penalty
-        return final - scheduled(self._fall_penalty_stages, self.limiter.env_steps, final)
+        env_steps = self.limiter.env_steps if env_steps is None else env_steps
+        return final - scheduled(self._fall_penalty_stages, env_steps, final)
 
     def _log_learner(self, sums: dict, count: int, dt: float, env0: int, sgd0: int) -> None:
+        # One read of each counter: the actors add env steps meanwhile, and a row's figures must belong together
+        # (its fall penalty is the one its env steps call for).
+        env_steps, sgd_steps = self.limiter.env_steps, self.limiter.sgd_steps
         row = {f"{k}": v / count for k, v in sums.items()} if count else {}
         row.update(
             learner=True,
-            env_steps=self.limiter.env_steps,
-            sgd_steps=self.limiter.sgd_steps,
+            env_steps=env_steps,
+            sgd_steps=sgd_steps,
             time=self.elapsed(),
-            env_steps_per_s=(self.limiter.env_steps - env0) / dt if dt > 0 else 0.0,
-            sgd_steps_per_s=(self.limiter.sgd_steps - sgd0) / dt if dt > 0 else 0.0,
+            env_steps_per_s=(env_steps - env0) / dt if dt > 0 else 0.0,
+            sgd_steps_per_s=(sgd_steps - sgd0) / dt if dt > 0 else 0.0,
             replay_steps=self.replay.num_steps,
         )
         if self.prior is not None:
             row["prior_replay_steps"] = self.prior.num_steps
         if self._fall_penalty_stages:
-            row["fall_penalty"] = self.config.task.fall_penalty - self._terminal_reward()
-        self.metrics.write(row, tb_prefix="learner", tb_step=self.limiter.env_steps)
+            row["fall_penalty"] = self.config.task.fall_penalty - self._terminal_reward(env_steps)
+        self.metrics.write(row, tb_prefix="learner", tb_step=env_steps)
