@@ -19,6 +19,7 @@ COMMANDS: dict[str, tuple[str, str]] = {
     "plot": ("wildwalk.commands.plot", "learning curves of a run as PNG files (vs env steps and experiment time)"),
     "video": ("wildwalk.commands.video", "MP4 of a run's latest policy: its camera view beside a third-person view"),
     "export": ("wildwalk.commands.export", "a run's trained policy alone (no learner state): small, to share or ship"),
+    "branch": ("wildwalk.commands.branch", "a copy of a run cut at one checkpoint, to resume with and without a change"),
     "report": ("wildwalk.commands.report", "one self-contained HTML page: config, curves, Table 2, trajectories, video"),
     "emulate-op3": ("wildwalk.commands.emulate_op3", "a simulated OP3 behind the real robot's ROS topics"),
     "op3-check": ("wildwalk.commands.op3_check", "drive a real or emulated OP3 in real time; print loop timing"),
