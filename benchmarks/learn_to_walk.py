@@ -311,14 +311,14 @@ def final_eval(run_dir: Path, episodes: int, seed: int, checkpoint: str | None =
 
 
 def parse_seeds(text: str | None) -> list[int] | None:
-    """``--seeds 3`` means seeds 0, 1, 2; ``--seeds 4,7`` means exactly those."""
+    """``--seeds 3`` means seeds 0, 1, 2; ``--seeds 4,7`` means exactly those (one seed alone: ``--seeds 0,``)."""
     if text is None:
         return None
     if "," in text:
         return [int(v) for v in text.split(",") if v.strip()]
     n = int(text)
     if n < 1:
-        raise ValueError(f"--seeds must be >= 1 or a list like 0,1,2, got {text!r}")
+        raise ValueError(f"--seeds must be >= 1 or a list like 0,1,2 (seed 0 alone: '0,'), got {text!r}")
     return list(range(n))
 
 
