@@ -31,17 +31,18 @@ def branch_rows(run_dir: Path, episodes: int, seed: int, every: int, from_steps:
 
 
 def summarise(rows: list[dict], speed: float, max_falls_per_min: float) -> dict:
-    steady = [r for r in rows if (r["falls_per_min"] or 0) <= max_falls_per_min]
-    first = next((r for r in steady if (r["forward_speed_mean"] or 0) >= speed), None)
+    from wildwalk.eval.selection import best_checkpoint, first_meeting
+
+    first, best = first_meeting(rows, speed, max_falls_per_min), best_checkpoint(rows, max_falls_per_min)
     speeds = [r["forward_speed_mean"] or 0 for r in rows]
     falls = [r["falls_per_min"] or 0 for r in rows]
     return {"checkpoints": len(rows),
             "first_walking": None if first is None else {k: first[k] for k in ("env_steps", "forward_speed_mean",
                                                                                 "falls_per_min")},
-            "best_steady_speed": max((r["forward_speed_mean"] or 0 for r in steady), default=None),
+            "best_steady_speed": None if best is None else best["forward_speed_mean"] or 0,
             "mean_speed": statistics.fmean(speeds) if speeds else None,
             "mean_falls_per_min": statistics.fmean(falls) if falls else None,
-            "steady_share": len(steady) / len(rows) if rows else None}
+            "steady_share": sum(f <= max_falls_per_min for f in falls) / len(rows) if rows else None}
 
 
 def plot(result: dict, path: Path) -> None:

@@ -37,10 +37,6 @@ def _link_or_copy(src: Path, dst: Path) -> None:
         shutil.copy2(src, dst)
 
 
-def _read_metrics(path: Path) -> list[str]:
-    return path.read_text().splitlines() if path.exists() else []
-
-
 def branch_run(source: str | os.PathLike, dest: str | os.PathLike, checkpoint: str | None = None,
                env_steps: int | None = None) -> dict:
     """Make ``dest`` a run directory that holds ``source`` as it was at one checkpoint (by file name, or the last
@@ -49,12 +45,15 @@ def branch_run(source: str | os.PathLike, dest: str | os.PathLike, checkpoint: s
     store written by another order of counting)."""
     from wildwalk.replay.store import EpisodeStore
     from wildwalk.training.checkpoint import CheckpointDir
+    from wildwalk.training.metrics import read_metrics
 
     src, dst = Path(source), Path(dest)
     if not (src / "config.json").exists():
         raise WildwalkError(f"{src} is not a run directory (no config.json)")
     if dst.exists() and any(dst.iterdir()):
         raise WildwalkError(f"{dst} is not empty: a branch is made into a new directory")
+    if (checkpoint is None) == (env_steps is None):
+        raise WildwalkError("name a checkpoint or env steps to branch at (one of them)")
     # (path, env steps, SGD steps), oldest first: names count SGD steps, so env steps never decrease along it.
     found = []
     if (src / "checkpoints").is_dir():  # (CheckpointDir would create it: nothing is written into the source)
@@ -64,8 +63,6 @@ def branch_run(source: str | os.PathLike, dest: str | os.PathLike, checkpoint: s
             found.append((path, int(counters["env_steps"]), int(counters["sgd_steps"])))
     if not found:
         raise WildwalkError(f"{src}/checkpoints holds no checkpoint to branch at")
-    if (checkpoint is None) == (env_steps is None):
-        raise WildwalkError("name a checkpoint or env steps to branch at (one of them)")
     if checkpoint is not None:
         match = [f for f in found if f[0].name == Path(checkpoint).name]
         if not match:
@@ -95,10 +92,11 @@ def branch_run(source: str | os.PathLike, dest: str | os.PathLike, checkpoint: s
                             "does not hold what this checkpoint learned from, so a branch would not start from "
                             "the same replay")
     # Equal sums can hide a missing episode (equal lengths): the metrics name each episode the learner counted.
-    metrics = [(line, json.loads(line)) for line in _read_metrics(src / "metrics.jsonl")]
-    counted = {row["episode_id"] for _, row in metrics
+    metrics = read_metrics(src / "metrics.jsonl")
+    counted = {row["episode_id"] for row in metrics
                if row.get("eval") is False and "episode_id" in row and (row.get("env_steps") or 0) <= cut_env}
-    stored = {info.get("episode_id") for _, _, info in headers[:keep] if not info.get("eval", False)}
+    training = [info for _, _, info in headers[:keep] if not info.get("eval", False)]
+    stored = {info.get("episode_id") for info in training}
     if counted and stored != counted:
         missing = sorted(counted - stored)
         raise WildwalkError(f"{name} counts {cut_env:,} env steps, but no prefix of {src}/episodes adds up to "
@@ -109,7 +107,7 @@ def branch_run(source: str | os.PathLike, dest: str | os.PathLike, checkpoint: s
     # Checkpoints up to this one; a resume loads the newest name, which is therefore the chosen one.
     keep_ckpts = [path for path, steps, sgd in found if steps <= cut_env and sgd <= cut_sgd]
 
-    rows = [line for line, row in metrics if (row.get("env_steps") is None or row["env_steps"] <= cut_env)
+    rows = [row for row in metrics if (row.get("env_steps") is None or row["env_steps"] <= cut_env)
             and (row.get("sgd_steps") is None or row["sgd_steps"] <= cut_sgd)]
 
     (dst / "episodes").mkdir(parents=True, exist_ok=True)
@@ -121,7 +119,7 @@ def branch_run(source: str | os.PathLike, dest: str | os.PathLike, checkpoint: s
     for extra in ("config.json", "prior.json"):
         if (src / extra).exists():
             shutil.copy2(src / extra, dst / extra)
-    (dst / "metrics.jsonl").write_text("".join(line + "\n" for line in rows))
+    (dst / "metrics.jsonl").write_text("".join(json.dumps(row) + "\n" for row in rows))
     cache_path = src / "checkpoint_evals.json"
     if cache_path.exists():
         kept = {p.name for p in keep_ckpts}
@@ -130,8 +128,7 @@ def branch_run(source: str | os.PathLike, dest: str | os.PathLike, checkpoint: s
         (dst / "checkpoint_evals.json").write_text(json.dumps(cache, indent=2, sort_keys=True) + "\n")
     parent = json.loads((src / BRANCH_FILE).read_text()) if (src / BRANCH_FILE).exists() else None
     record = {"source": str(src.resolve()), "checkpoint": name, "env_steps": cut_env, "sgd_steps": cut_sgd,
-              "episodes": sum(1 for _, _, info in headers[:keep] if not info.get("eval", False)),
-              "eval_episodes": sum(1 for _, _, info in headers[:keep] if info.get("eval", False)),
+              "episodes": len(training), "eval_episodes": keep - len(training),
               "checkpoints": len(keep_ckpts), "metrics_rows": len(rows),
               "created": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()), "parent": parent}
     (dst / BRANCH_FILE).write_text(json.dumps(record, indent=2, sort_keys=True) + "\n")
