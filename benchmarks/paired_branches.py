@@ -12,15 +12,91 @@ Per variant and seed: the checkpoints' speed and falls per minute from the branc
 checkpoints; per variant, the median and the worst seed of each, and its differences from the control seed by seed.
 
     python benchmarks/paired_branches.py --root runs/pair --seeds 1,2 --variants c,p60,e01 --control c --from-steps 60000 --out docs/learning_blind_pairs_60k
+
+With ``--make SOURCE_ROOT`` the same command also builds the experiment, so that one command re-creates it from
+the source runs (``SOURCE_ROOT/seed-<SEED>``, the layout of ``learn_to_walk.py --seeds``): each missing branch is
+cut (``wildwalk branch``) at the source's first checkpoint at or after ``--from-steps``, and every branch is resumed
+(``wildwalk train --resume``, a no-op for one already there) to ``--steps`` with its variant's flags, ``--parallel``
+at a time; then the comparison runs as above. The flags of each variant are kept in the JSON.
+
+    python benchmarks/paired_branches.py --make runs/ctl --root runs/pair --seeds 1,2 --control c --from-steps 60000 --steps 150000 --variant c= --variant "g995=--discount 0.995 --v-max 250" --parallel 2 --out docs/learning_blind_pairs_g995
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import shlex
 import statistics
+import subprocess
 import sys
+from concurrent.futures import ThreadPoolExecutor
 from pathlib import Path
+
+
+def parse_variant(text: str) -> tuple[str, list[str]]:
+    """``NAME=FLAGS`` → (name, flags split as a shell would); ``c=`` is a variant resumed without a change."""
+    name, sep, flags = text.partition("=")
+    if not sep or not name or "/" in name or name != name.strip():
+        raise ValueError(f"--variant wants NAME=FLAGS (e.g. 'n3=--n-step 3' or 'c='), got {text!r}")
+    return name, shlex.split(flags)
+
+
+def branch_point(source: Path, from_steps: int) -> str:
+    """The source's first checkpoint at or after ``from_steps`` env steps (its file name)."""
+    from wildwalk.training.checkpoint import checkpoint_env_steps
+
+    later = [name for steps, name in checkpoint_env_steps(source / "checkpoints") if steps >= from_steps]
+    if not later:
+        raise SystemExit(f"error: {source} has no checkpoint at or after {from_steps:,} env steps")
+    return later[0]
+
+
+def make_branches(source_root: Path, root: Path, seeds: list[int], levers: dict[str, list[str]], from_steps: int,
+                  steps: int, parallel: int) -> None:
+    """Cut the missing branches and resume every one to ``steps`` (``parallel`` training processes at a time).
+
+    Why subprocesses: each branch is an ordinary ``wildwalk train --resume`` (what a user would type), so a branch
+    made here and one made by hand are the same run, and a crash in one leaves the others running."""
+    from wildwalk.training.branch import branch_run
+    from wildwalk.training.checkpoint import checkpoint_env_steps
+
+    for seed in seeds:
+        source = source_root / f"seed-{seed}"
+        config = json.loads((source / "config.json").read_text()) if (source / "config.json").exists() else None
+        if config is None:
+            raise SystemExit(f"error: {source} is not a run directory (no config.json)")
+        if not config.get("train", {}).get("lockstep"):
+            raise SystemExit(f"error: {source} was not trained with --lockstep true: its branches would not stay "
+                             "one run until the lever matters, so they would not be paired")
+        checkpoint = None
+        for name in levers:
+            dest = root / f"s{seed}-{name}"
+            if not (dest / "config.json").exists():
+                checkpoint = checkpoint or branch_point(source, from_steps)
+                branch_run(source, dest, checkpoint=checkpoint)
+                print(f"branched {source} at {checkpoint} -> {dest}", flush=True)
+
+    def resume(job: tuple[int, str]) -> tuple[str, int]:
+        seed, name = job
+        run = root / f"s{seed}-{name}"
+        done = checkpoint_env_steps(run / "checkpoints")
+        if done and done[-1][0] >= steps:
+            return str(run), 0  # there already (a resume would only write its last checkpoint again)
+        cmd = [sys.executable, "-m", "wildwalk.cli", "train", "--resume", "--run-dir", str(run), "--steps", str(steps), "--quiet",
+                                *levers[name]]
+        with open(root / f"s{seed}-{name}.log", "a") as log:
+            print(f"resuming {run}: {' '.join(cmd)}", flush=True)
+            rc = subprocess.run(cmd, stdout=log, stderr=subprocess.STDOUT).returncode
+        print(f"{'done' if rc == 0 else f'FAILED (exit {rc})'}: {run}", flush=True)
+        return str(run), rc
+
+    jobs = [(seed, name) for seed in seeds for name in levers]
+    with ThreadPoolExecutor(max_workers=max(1, parallel)) as pool:
+        failed = [(run, rc) for run, rc in pool.map(resume, jobs) if rc != 0]
+    if failed:
+        raise SystemExit("error: training failed for " + ", ".join(f"{run} (exit {rc}; see {run}.log)"
+                                                                  for run, rc in failed))
 
 
 def branch_rows(run_dir: Path, episodes: int, seed: int, every: int, from_steps: int) -> list[dict]:
@@ -79,7 +155,8 @@ def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     p.add_argument("--root", type=Path, required=True, help="folder of the branches ROOT/s<SEED>-<VARIANT>")
     p.add_argument("--seeds", required=True, help="comma-separated seeds, e.g. 1,2")
-    p.add_argument("--variants", required=True, help="comma-separated variant names, the control among them")
+    p.add_argument("--variants", default=None,
+                   help="comma-separated variant names, the control among them (default: the --variant names)")
     p.add_argument("--control", required=True, help="the variant resumed without a change")
     p.add_argument("--from-steps", type=int, default=0, help="the branch point: earlier checkpoints are shared")
     p.add_argument("--every", type=int, default=10_000, help="the first checkpoint past each multiple of this")
@@ -88,11 +165,31 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--speed", type=float, default=0.25, help="the milestone's true speed (m/s)")
     p.add_argument("--max-falls-per-min", type=float, default=1.0)
     p.add_argument("--out", type=Path, required=True, help="PREFIX: writes PREFIX.json and PREFIX.png")
+    p.add_argument("--make", type=Path, default=None, metavar="SOURCE_ROOT",
+                   help="cut missing branches from SOURCE_ROOT/seed-<SEED> at --from-steps and resume all to --steps")
+    p.add_argument("--variant", action="append", default=[], metavar="NAME=FLAGS",
+                   help="a variant and the training flags it is resumed with (repeat; 'c=' for the control)")
+    p.add_argument("--steps", type=int, default=None, help="with --make: env steps to resume every branch to")
+    p.add_argument("--parallel", type=int, default=1, help="with --make: training processes at a time")
     args = p.parse_args(argv)
     seeds = [int(s) for s in args.seeds.split(",")]
-    variants = args.variants.split(",")
+    try:
+        levers = dict(parse_variant(v) for v in args.variant)
+    except ValueError as e:
+        p.error(str(e))
+    variants = args.variants.split(",") if args.variants else list(levers)
+    if not variants:
+        p.error("name the variants: --variants a,b or --variant NAME=FLAGS ...")
     if args.control not in variants:
-        p.error(f"--control {args.control!r} is not among --variants {variants}")
+        p.error(f"--control {args.control!r} is not among the variants {variants}")
+    if args.make is not None:
+        if args.steps is None:
+            p.error("--make needs --steps (the env steps to resume every branch to)")
+        unknown = [v for v in variants if v not in levers]
+        if unknown:
+            p.error(f"--make needs the flags of every variant: no --variant NAME=FLAGS for {unknown}")
+        make_branches(args.make, args.root, seeds, {v: levers[v] for v in variants}, args.from_steps, args.steps,
+                      args.parallel)
     missing = [str(args.root / f"s{s}-{v}") for s in seeds for v in variants
                if not (args.root / f"s{s}-{v}" / "checkpoints").is_dir()]
     if missing:
@@ -101,7 +198,7 @@ def main(argv: list[str] | None = None) -> int:
     result = {"command": " ".join(["python", "benchmarks/paired_branches.py", *argv]), "seeds": seeds,
               "control": args.control, "from_steps": args.from_steps, "speed": args.speed,
               "max_falls_per_min": args.max_falls_per_min, "episodes": args.episodes, "eval_seed": args.eval_seed,
-              "variants": {}}
+              "flags": {v: shlex.join(levers[v]) for v in variants if v in levers}, "variants": {}}
     for v in variants:
         by_seed = {}
         for s in seeds:

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import json
 
+import numpy as np
 import pytest
 from flax import serialization
 
@@ -64,3 +65,53 @@ def test_a_missing_branch_or_control_is_named(pb, tmp_path, capsys):
         pb.main(["--root", str(tmp_path), "--seeds", "1", "--variants", "c", "--control", "y", "--out",
                  str(tmp_path / "o")])
     assert "--control 'y'" in capsys.readouterr().err
+
+
+def test_make_cuts_and_resumes_the_branches_then_compares_them(pb, tmp_path):
+    """--make from a real lockstep run (Pendulum): both branches are cut at the first checkpoint at or after the
+    branch point, resumed by `wildwalk train --resume` to --steps (the control unchanged, the lever with its flag),
+    and a second call trains nothing more."""
+    from tests.training.test_branch import branch_config
+    from tests.training.test_lockstep import final_params
+    from wildwalk.training.checkpoint import checkpoint_env_steps
+    from wildwalk.training.inline import InlineRunner
+
+    source = tmp_path / "src" / "seed-3"
+    InlineRunner(branch_config(1200), source, quiet=True).run()
+    root, out = tmp_path / "pair", tmp_path / "out" / "pairs"
+    argv = ["--make", str(tmp_path / "src"), "--root", str(root), "--seeds", "3", "--control", "c",
+            "--from-steps", "700", "--steps", "1600", "--variant", "c=",
+            "--variant", "x=--critic-learning-rate 0.003", "--parallel", "2", "--every", "0", "--episodes", "1",
+            "--speed", "0.1", "--out", str(out)]
+    assert pb.main(argv) == 0
+    for name in ("c", "x"):
+        branch = json.loads((root / f"s3-{name}" / "branch.json").read_text())
+        assert branch["env_steps"] == 800  # the first checkpoint at or after 700 (400, 800, 1200 in the source)
+        assert checkpoint_env_steps(root / f"s3-{name}" / "checkpoints")[-1][0] == 1600
+    (_, pc), (_, px) = final_params(root / "s3-c"), final_params(root / "s3-x")
+    assert any(not np.array_equal(a, b) for a, b in zip(pc, px))  # the lever was applied to its branch only
+    result = json.loads(out.with_suffix(".json").read_text())
+    assert result["flags"] == {"c": "", "x": "--critic-learning-rate 0.003"}
+    rows = {v: [r["env_steps"] for r in result["variants"][v]["3"]["rows"]] for v in ("c", "x")}
+    assert rows["c"][0] == rows["x"][0] == 800 and rows["c"][-1] == rows["x"][-1] == 1600
+
+    before = {p: p.stat().st_mtime_ns for p in (root / "s3-x" / "checkpoints").iterdir()}
+    assert pb.main(argv) == 0  # already there: nothing is trained again
+    assert {p: p.stat().st_mtime_ns for p in (root / "s3-x" / "checkpoints").iterdir()} == before
+
+
+def test_make_refuses_a_source_without_lockstep_and_a_variant_without_flags(pb, tmp_path, capsys):
+    source = tmp_path / "src" / "seed-1"
+    source.mkdir(parents=True)
+    (source / "config.json").write_text(json.dumps({"train": {"lockstep": False}}))
+    base = ["--make", str(tmp_path / "src"), "--root", str(tmp_path / "pair"), "--seeds", "1", "--control", "c",
+            "--steps", "100", "--out", str(tmp_path / "o")]
+    with pytest.raises(SystemExit, match="lockstep"):
+        pb.main(base + ["--variant", "c="])
+    assert not (tmp_path / "pair").exists()
+    with pytest.raises(SystemExit):
+        pb.main(base + ["--variants", "c,y", "--variant", "c="])
+    assert "no --variant NAME=FLAGS for ['y']" in capsys.readouterr().err
+    with pytest.raises(SystemExit):
+        pb.main(base + ["--variant", "c"])
+    assert "NAME=FLAGS" in capsys.readouterr().err
