@@ -18,7 +18,7 @@ no noise; RUN/eval_episodes, nominal court): G_t then follows the deterministic 
 so Q − G there is the critic's error about that policy rather than about the noisy one that collected the data.
 
 With ``--probe-episodes N`` it also asks whether a critic *could* know: a fresh regressor of the critic's shape
-(the same LayerNorm MLP, one output) is fitted by plain regression to G_t of the last N training episodes (the
+(the same LayerNorm MLP, one output) is fitted by plain regression to G_t of the last N episodes of the source (the
 falls, and the cut-off ones only ≥ 300 steps before their end, where the unknown tail is < 5% of G) and scored on
 a fifth of the episodes it never saw. If it cannot tell the steps 10–100 before a fall from the rest either, the
 observation does not hold what precedes a fall that far ahead under the behaviour policy — no TD learner will
@@ -165,9 +165,11 @@ def _by_fall_bins(pred: np.ndarray, g: np.ndarray, left: np.ndarray, fell: np.nd
     return bins
 
 
-def probe(run_dir: Path, env_steps: int, episodes: int, sgd_steps: int = 6000, seed: int = 0) -> dict:
+def probe(run_dir: Path, env_steps: int, episodes: int, sgd_steps: int = 6000, seed: int = 0,
+          checkpoint: str | None = None) -> dict:
     """Fit a fresh critic-shaped regressor (o_t, a_t) → G_t on 4/5 of the last ``episodes`` training episodes
-    by plain regression; its held-out R² and its Q − G by steps left before a fall (see the module docstring)."""
+    (or, with ``checkpoint``, of that checkpoint's eval episodes) by plain regression; its held-out R² and its
+    Q − G by steps left before a fall (see the module docstring)."""
     import flax.linen as nn
     import jax
     import jax.numpy as jnp
@@ -178,9 +180,13 @@ def probe(run_dir: Path, env_steps: int, episodes: int, sgd_steps: int = 6000, s
     from wildwalk.replay.store import EpisodeStore
 
     config = RunConfig.load(run_dir / "config.json")
-    store, gamma = EpisodeStore(run_dir / "episodes"), config.dmpo.discount
+    gamma = config.dmpo.discount
+    if checkpoint is None:
+        store, paths = EpisodeStore(run_dir / "episodes"), last_episodes(run_dir, env_steps, episodes)
+    else:
+        store, paths = EpisodeStore(run_dir / "eval_episodes"), eval_episodes(run_dir, checkpoint, episodes)
     parts = []
-    for i, path in enumerate(last_episodes(run_dir, env_steps, episodes)):
+    for i, path in enumerate(paths):
         e = store.load(path)
         if e is None or len(e) == 0:
             continue
@@ -193,7 +199,8 @@ def probe(run_dir: Path, env_steps: int, episodes: int, sgd_steps: int = 6000, s
         parts.append((x[keep], np.asarray(e.actions)[keep], g[keep], (n - 1 - np.arange(n))[keep],
                       np.full(len(keep), fell), np.full(len(keep), i)))
     if len(parts) < 5:
-        raise SystemExit(f"error: the probe needs at least 5 usable training episodes, {run_dir} has {len(parts)}")
+        raise SystemExit(f"error: the probe needs at least 5 usable episodes (falls, or cut-offs of > 300 steps); "
+                         f"{run_dir} has {len(parts)}")
     x, a, g, left, fell, ep = (np.concatenate(c) for c in zip(*parts))
     rng = np.random.default_rng(seed)
     ids = np.unique(ep)
@@ -258,6 +265,7 @@ def plot(result: dict, path: Path) -> None:
         ax2.plot(left[fell][order], (q - g)[fell][order], ".", ms=2, alpha=0.4, color="C3")
         ax2.axhline(0, color="k", lw=1)
         ax2.set_xscale("symlog", linthresh=10)
+        ax2.set_xlim(left=0)
         ax2.set_xlabel("steps left before the fall")
         ax2.set_ylabel("Q − G")
     fig.suptitle(f"{result['run_dir']} @ {result['env_steps']:,} env steps: mean Q − G {result['bias_all']:+.1f} "
@@ -276,7 +284,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--source", choices=("training", "eval"), default="training",
                    help="the training episodes before the checkpoint, or its own wildwalk eval episodes (mean action)")
     p.add_argument("--probe-episodes", type=int, default=0, metavar="N",
-                   help="also fit a fresh regressor to the returns of the last N training episodes (0: no probe)")
+                   help="also fit a fresh regressor to the returns of the last N episodes of --source (0: no probe)")
     p.add_argument("--out", type=Path, required=True, help="PREFIX: writes PREFIX.json and PREFIX.png")
     args = p.parse_args(argv)
     if args.episodes < 1 or args.probe_episodes < 0:
@@ -288,7 +296,8 @@ def main(argv: list[str] | None = None) -> int:
     plot(result, args.out.with_suffix(".png"))
     result.pop("_points")
     if args.probe_episodes:
-        result["probe"] = probe(args.run_dir, result["env_steps"], args.probe_episodes)
+        result["probe"] = probe(args.run_dir, result["env_steps"], args.probe_episodes,
+                                checkpoint=result["checkpoint"] if args.source == "eval" else None)
     result["command"] = " ".join(["python", "benchmarks/critic_calibration.py", *argv])
     args.out.with_suffix(".json").write_text(json.dumps(result, indent=2) + "\n")
     print(f"{result['checkpoint']} ({result['env_steps']:,} env steps), {result['episodes']} episodes "

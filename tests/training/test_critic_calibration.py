@@ -63,9 +63,10 @@ def test_no_eval_episodes_is_a_clear_error(cc, run, tmp_path):
         cc.main(["--run-dir", str(run), "--episodes", "3", "--source", "eval", "--out", str(tmp_path / "x")])
 
 
-def synthetic_run(root, informative: bool, episodes: int = 60, seed: int = 0):
+def synthetic_run(root, informative: bool, episodes: int = 60, seed: int = 0, checkpoint: str | None = None):
     """Episodes that end in a fall after 20-80 steps with a reward of 1 per step and -20 at the fall; the
-    observation holds the steps left (informative) or noise of the same spread (not)."""
+    observation holds the steps left (informative) or noise of the same spread (not). With ``checkpoint``: written
+    as that checkpoint's eval episodes instead of training episodes."""
     from wildwalk.config import RunConfig
     from wildwalk.replay.store import EpisodeStore
     from wildwalk.types import Episode
@@ -74,7 +75,8 @@ def synthetic_run(root, informative: bool, episodes: int = 60, seed: int = 0):
     root.mkdir(parents=True)
     RunConfig().replace("train", env="gym:Pendulum-v1").replace("dmpo", critic_hidden=(64, 64)).save(
         root / "config.json")
-    store = EpisodeStore(root / "episodes", compress=False)
+    store = EpisodeStore(root / ("episodes" if checkpoint is None else "eval_episodes"), compress=False)
+    info = {"eval": False} if checkpoint is None else {"eval": True, "checkpoint": checkpoint, "context": "nominal"}
     for _ in range(episodes):
         n = int(rng.integers(20, 80))
         left = (n - np.arange(n + 1)).astype(np.float32)
@@ -85,7 +87,7 @@ def synthetic_run(root, informative: bool, episodes: int = 60, seed: int = 0):
         discounts = np.ones(n, np.float32)
         discounts[-1] = 0.0
         store.write(Episode({"proprio": obs}, rng.uniform(-1, 1, (n, 1)).astype(np.float32), rewards, discounts,
-                            {"eval": False}))
+                            dict(info)))
     return root
 
 
@@ -96,3 +98,8 @@ def test_the_probe_tells_a_predictable_fall_from_an_unpredictable_one(cc, tmp_pa
     assert seen["r2_held_out"] > 0.8 and unseen["r2_held_out"] < 0.4
     near, far = seen["by_steps_before_fall"]["10-30"], seen["by_steps_before_fall"]["30-100"]
     assert abs(near["q_mean"] - near["g_mean"]) < 3 and far["q_mean"] > near["q_mean"] + 5
+    # a checkpoint's own eval episodes are probed the same way (and only that checkpoint's)
+    run = synthetic_run(tmp_path / "eval", informative=True, episodes=30, checkpoint="ckpt-0000000100.msgpack")
+    assert cc.probe(run, 0, 60, sgd_steps=3000, checkpoint="ckpt-0000000100.msgpack")["r2_held_out"] > 0.8
+    with pytest.raises(SystemExit, match="at least 5 usable episodes"):
+        cc.probe(run, 0, 60, sgd_steps=10, checkpoint="ckpt-0000000200.msgpack")
