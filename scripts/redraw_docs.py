@@ -1,9 +1,11 @@
 #!/usr/bin/env python
 """Redraw the learning figures in docs/ from the run directories they were made from: one command for all.
 
-Every ``docs/*.json`` that ``benchmarks/learn_to_walk.py`` wrote records the command that made it. This runs each
-of those commands again with ``--report-only`` (nothing trains; evaluations already cached are not repeated) and
-``--out docs/<name>``, so the JSON and the PNG beside it are rewritten from the runs as they are now. Runs live
+Every ``docs/*.json`` that ``benchmarks/learn_to_walk.py``, ``benchmarks/paired_branches.py`` or
+``benchmarks/critic_calibration.py`` wrote records the command that made it. This runs each of those commands again
+so that nothing trains — learn_to_walk with ``--report-only``, paired_branches without ``--make`` (and its
+``--steps``/``--parallel``) — with ``--out docs/<name>``; evaluations already cached are not repeated, so the JSON
+and the PNG beside it are rewritten from the runs as they are now. Runs live
 outside the repository (they are gigabytes); a figure whose run directory is not on this machine is left as it is
 and listed, with the directory it needs — the training commands are next to each figure in docs/learning.md.
 
@@ -23,35 +25,44 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[1]
 SCRIPT = "benchmarks/learn_to_walk.py"
+# script -> (the option naming the run directory or folder of runs, options dropped with their value, flag added)
+SCRIPTS = {
+    SCRIPT: ("--run-dir", (), "--report-only"),
+    "benchmarks/paired_branches.py": ("--root", ("--make", "--steps", "--parallel"), None),
+    "benchmarks/critic_calibration.py": ("--run-dir", (), None),
+}
 
 
 def redraw_command(recorded: str, out: Path, runs: Path | None) -> tuple[list[str], Path]:
-    """The recorded learn_to_walk command as a report-only one writing to ``out`` (a prefix), and its run dir.
+    """The recorded command as one that trains nothing and writes to ``out`` (a prefix), and its run directory
+    (for paired_branches: its folder of branches).
 
     A trailing comment in parentheses is dropped; an ``--out`` of the original is replaced; a relative run dir
     ``runs/X`` becomes ``RUNS/X`` when ``runs`` is given."""
     text = recorded.split("  (")[0].strip()
     words = shlex.split(text)
-    if len(words) < 2 or words[1] != SCRIPT:
-        raise ValueError(f"not a {SCRIPT} command: {recorded!r}")
+    if len(words) < 2 or words[1] not in SCRIPTS:
+        raise ValueError(f"not a command of {', '.join(SCRIPTS)}: {recorded!r}")
+    script = words[1]
+    run_option, dropped, added = SCRIPTS[script]
     args, extra = (words[2:], []) if "--" not in words else (words[2:words.index("--")], words[words.index("--"):])
     cleaned, i = [], 0
     while i < len(args):
-        if args[i] == "--out":
+        if args[i] in ("--out", *dropped):
             i += 2
             continue
         cleaned.append(args[i])
         i += 1
-    if "--run-dir" not in cleaned:
-        raise ValueError(f"no --run-dir in {recorded!r}")
-    k = cleaned.index("--run-dir") + 1
+    if run_option not in cleaned:
+        raise ValueError(f"no {run_option} in {recorded!r}")
+    k = cleaned.index(run_option) + 1
     run_dir = Path(cleaned[k])
     if runs is not None and not run_dir.is_absolute() and run_dir.parts[:1] == ("runs",):
         run_dir = runs.joinpath(*run_dir.parts[1:])
     cleaned[k] = str(run_dir)
-    if "--report-only" not in cleaned:
-        cleaned.append("--report-only")
-    return [sys.executable, SCRIPT, *cleaned, "--out", str(out), *extra], run_dir
+    if added is not None and added not in cleaned:
+        cleaned.append(added)
+    return [sys.executable, script, *cleaned, "--out", str(out), *extra], run_dir
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -63,7 +74,7 @@ def main(argv: list[str] | None = None) -> int:
     redrawn, missing = [], []
     for path in sorted(args.docs.glob("*.json")):
         recorded = json.loads(path.read_text()).get("command")
-        if not (isinstance(recorded, str) and SCRIPT in recorded):
+        if not (isinstance(recorded, str) and any(script in recorded for script in SCRIPTS)):
             continue
         out = path.with_suffix("")
         out = out.relative_to(ROOT) if out.is_relative_to(ROOT) else out  # recorded in the JSON: keep it portable

@@ -55,3 +55,18 @@ def test_a_figure_is_redrawn_from_its_runs_and_one_without_runs_is_left_alone(tm
     assert "gone_seeds.json: needs" in capsys.readouterr().out
     # report-only: nothing was trained into the run
     assert sorted(p.name for p in (store / "tiny" / "seed-0" / "episodes").rglob("*")) == episodes_before
+
+
+def test_paired_and_calibration_commands_are_redrawn_without_training(tmp_path):
+    rd = load()
+    cmd, root = rd.redraw_command(
+        "python benchmarks/paired_branches.py --make runs/ctl --root runs/pair --seeds 1,2 --control c --steps 150000 "
+        "--variant c= --variant 'n3=--n-step 3' --parallel 2 --out docs/old", tmp_path / "fig", tmp_path / "store")
+    assert cmd[1] == "benchmarks/paired_branches.py" and root == tmp_path / "store" / "pair"
+    assert not {"--make", "--steps", "--parallel", "runs/ctl", "150000"} & set(cmd)  # a redraw never trains
+    assert cmd[cmd.index("--variant") + 1] == "c=" and "n3=--n-step 3" in cmd  # the flags stay on record
+    assert cmd.count("--out") == 1 and cmd[-1] == str(tmp_path / "fig")
+    cmd, run_dir = rd.redraw_command(
+        "python benchmarks/critic_calibration.py --run-dir runs/pair/s1-c --checkpoint ckpt-1.msgpack --out d/x",
+        tmp_path / "fig", None)
+    assert run_dir == Path("runs/pair/s1-c") and "--report-only" not in cmd and "ckpt-1.msgpack" in cmd
