@@ -1,8 +1,8 @@
 #!/usr/bin/env python
 """Redraw the learning figures in docs/ from the run directories they were made from: one command for all.
 
-Every ``docs/*.json`` that ``benchmarks/learn_to_walk.py``, ``benchmarks/paired_branches.py`` or
-``benchmarks/critic_calibration.py`` wrote records the command that made it. This runs each of those commands again
+Every ``docs/*.json`` that ``benchmarks/learn_to_walk.py``, ``benchmarks/paired_branches.py``,
+``benchmarks/critic_calibration.py`` or ``benchmarks/fall_precursors.py`` wrote records the command that made it. This runs each of those commands again
 so that nothing trains — learn_to_walk with ``--report-only``, paired_branches without ``--make`` (and its
 ``--steps``/``--parallel``) — with ``--out docs/<name>``; evaluations already cached are not repeated, so the JSON
 and the PNG beside it are rewritten from the runs as they are now. Runs live
@@ -30,6 +30,7 @@ SCRIPTS = {
     SCRIPT: ("--run-dir", (), "--report-only"),
     "benchmarks/paired_branches.py": ("--root", ("--make", "--steps", "--parallel"), None),
     "benchmarks/critic_calibration.py": ("--run-dir", (), None),
+    "benchmarks/fall_precursors.py": ("--run-dir", (), None),  # rolls its episodes again: seeded, the same ones
 }
 
 

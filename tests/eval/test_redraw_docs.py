@@ -70,3 +70,7 @@ def test_paired_and_calibration_commands_are_redrawn_without_training(tmp_path):
         "python benchmarks/critic_calibration.py --run-dir runs/pair/s1-c --checkpoint ckpt-1.msgpack --out d/x",
         tmp_path / "fig", None)
     assert run_dir == Path("runs/pair/s1-c") and "--report-only" not in cmd and "ckpt-1.msgpack" in cmd
+    cmd, run_dir = rd.redraw_command("python benchmarks/fall_precursors.py --run-dir runs/r --episodes 300 --out d/y",
+                                     tmp_path / "fig", tmp_path / "store")
+    assert run_dir == tmp_path / "store" / "r" and cmd[cmd.index("--episodes") + 1] == "300" and cmd[-1] == str(
+        tmp_path / "fig")
