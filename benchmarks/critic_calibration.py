@@ -170,42 +170,50 @@ def probe(run_dir: Path, env_steps: int, episodes: int, sgd_steps: int = 6000, s
     """Fit a fresh critic-shaped regressor (o_t, a_t) → G_t on 4/5 of the last ``episodes`` training episodes
     (or, with ``checkpoint``, of that checkpoint's eval episodes) by plain regression; its held-out R² and its
     Q − G by steps left before a fall (see the module docstring)."""
+    from wildwalk.config import RunConfig
+    from wildwalk.replay.store import EpisodeStore
+
+    config = RunConfig.load(run_dir / "config.json")
+    if checkpoint is None:
+        store, paths = EpisodeStore(run_dir / "episodes"), last_episodes(run_dir, env_steps, episodes)
+    else:
+        store, paths = EpisodeStore(run_dir / "eval_episodes"), eval_episodes(run_dir, checkpoint, episodes)
+    loaded = [e for e in (store.load(path) for path in paths) if e is not None and len(e)]
+    rewards = [paid_as_now(e, config) for e in loaded]
+    return probe_episodes(loaded, rewards, config.dmpo.discount, tuple(config.dmpo.critic_hidden),
+                          sgd_steps=sgd_steps, seed=seed)
+
+
+def probe_episodes(episodes: list, rewards: list, gamma: float, hidden: tuple, extras: tuple[str, ...] = (),
+                   sgd_steps: int = 6000, seed: int = 0, margin: int = 300) -> dict:
+    """The probe itself, on given episodes (their observations, plus the per-step ``extras`` named) and the rewards
+    to score them by: 4/5 of the episodes to fit on, the rest held out. A cut-off episode's last ``margin`` steps
+    are left out (the unknown tail of their return: γ^300 < 0.05)."""
     import flax.linen as nn
     import jax
     import jax.numpy as jnp
     import optax
 
     from wildwalk.agents.dmpo.networks import LayerNormMLP
-    from wildwalk.config import RunConfig
-    from wildwalk.replay.store import EpisodeStore
 
-    config = RunConfig.load(run_dir / "config.json")
-    gamma = config.dmpo.discount
-    if checkpoint is None:
-        store, paths = EpisodeStore(run_dir / "episodes"), last_episodes(run_dir, env_steps, episodes)
-    else:
-        store, paths = EpisodeStore(run_dir / "eval_episodes"), eval_episodes(run_dir, checkpoint, episodes)
     parts = []
-    for i, path in enumerate(paths):
-        e = store.load(path)
-        if e is None or len(e) == 0:
-            continue
+    for i, (e, r) in enumerate(zip(episodes, rewards)):
         n, fell = len(e), bool(e.discounts[-1] == 0)
-        keep = np.arange(n) if fell else np.arange(max(0, n - 300))  # a cut-off's tail: γ^300 < 0.05
+        keep = np.arange(n) if fell else np.arange(max(0, n - margin))
         if not len(keep):
             continue
-        g = returns_to_go(paid_as_now(e, config), e.discounts, gamma)
-        x = np.concatenate([np.asarray(v[:-1]).reshape(n, -1) for _, v in sorted(e.observations.items())], axis=1)
+        g = returns_to_go(r, e.discounts, gamma)
+        x = np.concatenate([np.asarray(v[:-1]).reshape(n, -1) for _, v in sorted(e.observations.items())]
+                           + [np.asarray(e.extras[k]).reshape(n, -1) for k in extras], axis=1)
         parts.append((x[keep], np.asarray(e.actions)[keep], g[keep], (n - 1 - np.arange(n))[keep],
                       np.full(len(keep), fell), np.full(len(keep), i)))
     if len(parts) < 5:
-        raise SystemExit(f"error: the probe needs at least 5 usable episodes (falls, or cut-offs of > 300 steps); "
-                         f"{run_dir} has {len(parts)}")
+        raise SystemExit(f"error: the probe needs at least 5 usable episodes (falls, or cut-offs longer than {margin} "
+                         f"steps); there are {len(parts)}")
     x, a, g, left, fell, ep = (np.concatenate(c) for c in zip(*parts))
     rng = np.random.default_rng(seed)
     ids = np.unique(ep)
     held_out = np.isin(ep, rng.choice(ids, max(1, len(ids) // 5), replace=False))
-    hidden = tuple(config.dmpo.critic_hidden)
 
     class Regressor(nn.Module):
         @nn.compact
@@ -218,18 +226,18 @@ def probe(run_dir: Path, env_steps: int, episodes: int, sgd_steps: int = 6000, s
 
     @jax.jit
     def step(params, opt_state, xb, ab, gb):
-        loss, grad = jax.value_and_grad(lambda p: jnp.mean((model.apply(p, xb, ab) - gb) ** 2))(params)
+        grad = jax.grad(lambda p: jnp.mean((model.apply(p, xb, ab) - gb) ** 2))(params)
         updates, opt_state = opt.update(grad, opt_state)
-        return optax.apply_updates(params, updates), opt_state, loss
+        return optax.apply_updates(params, updates), opt_state
 
     train = np.flatnonzero(~held_out)
     for _ in range(sgd_steps):
         b = rng.choice(train, 256)
-        params, opt_state, _ = step(params, opt_state, x[b], a[b], g[b])
-    pred = np.asarray(jax.jit(model.apply)(params, x[held_out], a[held_out]))
-    gt = g[held_out]
-    return {"episodes": int(len(ids)), "steps": int(len(g)), "held_out_steps": int(held_out.sum()),
-            "sgd_steps": sgd_steps, "r2_held_out": float(1 - np.mean((pred - gt) ** 2) / np.var(gt)),
+        params, opt_state = step(params, opt_state, x[b], a[b], g[b])
+    pred, gt = np.asarray(jax.jit(model.apply)(params, x[held_out], a[held_out])), g[held_out]
+    return {"extras": list(extras), "inputs": int(x.shape[1]), "episodes": int(len(ids)), "steps": int(len(g)),
+            "held_out_steps": int(held_out.sum()), "sgd_steps": sgd_steps,
+            "r2_held_out": float(1 - np.mean((pred - gt) ** 2) / np.var(gt)),
             "by_steps_before_fall": _by_fall_bins(pred, gt, left[held_out], fell[held_out])}
 
 

@@ -2,7 +2,7 @@
 (with its training noise, or ``--deterministic`` for the mean action), record per step what the simulator knows and
 the robot's observation lacks — actuator forces (what the OP3's servos report as present current), joint
 velocities, the torso's true linear and angular velocity, the feet's contact normal force, contact count and the
-torso height — and fit the held-out return probe of ``benchmarks/critic_calibration.py`` on the observation alone
+torso height — and fit the held-out return probe of ``benchmarks/critic_calibration.py`` (``probe_episodes``) on the observation alone
 and with each of those appended.
 
 Why: ``critic_calibration.py`` finds the critic blind to a fall until ~10 steps before it, and a regressor fitted to
@@ -73,62 +73,6 @@ def rollouts(run_dir: Path, checkpoint: str | None, episodes: int, deterministic
     return out, config.dmpo.discount, tuple(config.dmpo.critic_hidden)
 
 
-def fit(episodes: list, gamma: float, hidden: tuple, extras: tuple[str, ...], sgd_steps: int = 6000, seed: int = 0,
-        margin: int = 300) -> dict:
-    """The held-out probe (critic_calibration's regressor) on the observation plus ``extras``. A cut-off episode's
-    last ``margin`` steps are left out (their return's unknown tail: γ^300 < 0.05)."""
-    cc = _load_calibration()
-    import flax.linen as nn
-    import jax
-    import jax.numpy as jnp
-    import optax
-
-    from wildwalk.agents.dmpo.networks import LayerNormMLP
-
-    parts = []
-    for i, e in enumerate(episodes):
-        n, fell = len(e), bool(e.discounts[-1] == 0)
-        keep = np.arange(n) if fell else np.arange(max(0, n - margin))
-        if n == 0 or not len(keep):
-            continue
-        g = cc.returns_to_go(np.asarray(e.rewards, np.float64), e.discounts, gamma)
-        x = np.concatenate([np.asarray(e.observations["proprio"][:-1]).reshape(n, -1)]
-                           + [np.asarray(e.extras[k]).reshape(n, -1) for k in extras], axis=1)
-        parts.append((x[keep], np.asarray(e.actions)[keep], g[keep], (n - 1 - np.arange(n))[keep],
-                      np.full(len(keep), fell), np.full(len(keep), i)))
-    if len(parts) < 5:
-        raise SystemExit(f"error: {len(parts)} usable episodes (falls, or cut-offs longer than {margin} steps); "
-                         "the probe needs at least 5")
-    x, a, g, left, fell, ep = (np.concatenate(c) for c in zip(*parts))
-    rng = np.random.default_rng(seed)
-    ids = np.unique(ep)
-    held_out = np.isin(ep, rng.choice(ids, max(1, len(ids) // 5), replace=False))
-
-    class Regressor(nn.Module):
-        @nn.compact
-        def __call__(self, obs, act):
-            return nn.Dense(1)(LayerNormMLP(hidden)(jnp.concatenate([obs, act], axis=-1)))[:, 0]
-
-    model, opt = Regressor(), optax.adam(3e-4)
-    params = model.init(jax.random.PRNGKey(seed), x[:2], a[:2])
-    state = opt.init(params)
-
-    @jax.jit
-    def step(params, state, xb, ab, gb):
-        grad = jax.grad(lambda p: jnp.mean((model.apply(p, xb, ab) - gb) ** 2))(params)
-        updates, state = opt.update(grad, state)
-        return optax.apply_updates(params, updates), state
-
-    train = np.flatnonzero(~held_out)
-    for _ in range(sgd_steps):
-        b = rng.choice(train, 256)
-        params, state = step(params, state, x[b], a[b], g[b])
-    pred, gt = np.asarray(jax.jit(model.apply)(params, x[held_out], a[held_out])), g[held_out]
-    return {"extras": list(extras), "inputs": int(x.shape[1]), "episodes": int(len(ids)),
-            "r2_held_out": float(1 - np.mean((pred - gt) ** 2) / np.var(gt)),
-            "by_steps_before_fall": cc._by_fall_bins(pred, gt, left[held_out], fell[held_out])}
-
-
 def main(argv: list[str] | None = None) -> int:
     argv = list(sys.argv[1:] if argv is None else argv)
     p = argparse.ArgumentParser(description=__doc__.split("\n")[0])
@@ -144,8 +88,10 @@ def main(argv: list[str] | None = None) -> int:
     if args.episodes < 5:
         p.error(f"--episodes {args.episodes}: at least 5 (a fifth is held out)")
     episodes, gamma, hidden = rollouts(args.run_dir, args.checkpoint, args.episodes, args.deterministic, args.seed)
+    cc = _load_calibration()
+    rewards = [np.asarray(e.rewards, np.float64) for e in episodes]  # paid as the run's task pays now: just rolled
     groups = [(), *((k,) for k in EXTRAS), tuple(EXTRAS)]
-    fits = [fit(episodes, gamma, hidden, g, margin=args.cutoff_margin) for g in groups]
+    fits = [cc.probe_episodes(episodes, rewards, gamma, hidden, g, margin=args.cutoff_margin) for g in groups]
     result = {"command": " ".join(["python", "benchmarks/fall_precursors.py", *argv]), "run_dir": str(args.run_dir),
               "checkpoint": args.checkpoint, "deterministic": args.deterministic, "episodes": len(episodes),
               "episodes_fell": int(sum(e.discounts[-1] == 0 for e in episodes)), "fits": fits}

@@ -32,5 +32,6 @@ def test_rollouts_record_the_simulator_quantities_and_every_fit_runs(tiny_run, t
     assert widths == [base, base + 20, base + 20, base + 6, base + 3, base + 49]
     assert all(np.isfinite(f["r2_held_out"]) for f in result["fits"])
     # a tiny run's 40-step cut-offs hold nothing usable at the default margin: a clear refusal, not a crash
+    cc = fp._load_calibration()
     with pytest.raises(SystemExit, match="usable episodes"):
-        fp.fit(episodes, gamma, hidden, ())
+        cc.probe_episodes(episodes, [e.rewards for e in episodes], gamma, hidden)
