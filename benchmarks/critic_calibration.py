@@ -242,15 +242,11 @@ def probe_episodes(episodes: list, rewards: list, gamma: float, hidden: tuple, e
 
 
 def paid_as_now(episode, config) -> np.ndarray:
-    """The rewards the run's task pays now (the learner's own relabelling on a resume; see InlineRunner)."""
-    if config.train.env != "op3-court":
-        return np.asarray(episode.rewards, dtype=np.float64)
-    from wildwalk.task.relabel import EXTRA_KEY, missing_for, relabel
+    """The rewards the run's task pays now (as the learner relabels a resumed episode; see InlineRunner)."""
+    from wildwalk.task.relabel import rewards_paid_now
 
-    stored = episode.extras.get(EXTRA_KEY)
-    if stored is None or missing_for(stored, config.task) is not None or len(stored) != len(episode):
-        return np.asarray(episode.rewards, dtype=np.float64)
-    return np.asarray(relabel(stored, config.task), dtype=np.float64)
+    rewards = rewards_paid_now(episode.extras, len(episode), config.task) if config.train.env == "op3-court" else None
+    return np.asarray(episode.rewards if rewards is None else rewards, dtype=np.float64)
 
 
 def plot(result: dict, path: Path) -> None:

@@ -91,6 +91,16 @@ def relabel(inputs: np.ndarray, config: TaskConfig, control_dt: float = CONTROL_
     return np.asarray(out, dtype=np.float32)
 
 
+def rewards_paid_now(extras: dict, length: int, config: TaskConfig) -> np.ndarray | None:
+    """The (T,) float32 rewards an episode of ``length`` steps earns under ``config``, recomputed from the reward
+    inputs its ``extras`` keep; None where they cannot be (a file without them, or with too few columns for
+    ``config``): such an episode keeps the rewards it was stored with."""
+    stored = extras.get(EXTRA_KEY)
+    if stored is None or missing_for(stored, config) is not None or len(stored) != length:
+        return None
+    return relabel(stored, config).astype(np.float32)
+
+
 def inputs_from_proprio(proprio: np.ndarray, discounts: np.ndarray, history_length: int,
                         clock: bool = False) -> np.ndarray:
     """Approximate (T, 9) reward inputs of an episode from its (T + 1, P) proprio observations (module docstring,

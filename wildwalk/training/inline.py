@@ -669,12 +669,11 @@ class InlineRunner:
         resumes. Files without the inputs (older versions) and ``gym:`` runs keep the rewards they were stored with."""
         if self.config.train.env != "op3-court":
             return episode
-        from wildwalk.task.relabel import EXTRA_KEY, missing_for, relabel
+        from wildwalk.task.relabel import rewards_paid_now
 
-        stored = episode.extras.get(EXTRA_KEY)
-        if stored is None or missing_for(stored, self.config.task) is not None or len(stored) != len(episode):
+        rewards = rewards_paid_now(episode.extras, len(episode), self.config.task)
+        if rewards is None:
             return episode
-        rewards = relabel(stored, self.config.task).astype(np.float32)
         if np.allclose(rewards, episode.rewards, rtol=0, atol=1e-5):  # paid as now (float32 storage)
             return episode
         self._relabelled_on_resume += 1
