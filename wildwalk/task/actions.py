@@ -97,11 +97,16 @@ class SafeActionPipeline:
         """Start the filter where the joints are, so the first command does not jerk them towards anything."""
         self.filter.reset(measured_joint_pos)
 
-    def __call__(self, action: np.ndarray) -> np.ndarray:
+    def __call__(self, action: np.ndarray, offset: np.ndarray | None = None) -> np.ndarray:
+        """``offset``: radians added to the scaled targets before the filter (a gait rhythm,
+        :mod:`wildwalk.task.gait_prior`); the filter and the clip to the safe ranges apply to the sum."""
         a = np.asarray(action, dtype=np.float64)
         if not np.all(np.isfinite(a)):
             raise ValueError("action contains NaN or inf")
-        filtered = self.filter(self.scaler(a))
+        targets = self.scaler(a)
+        if offset is not None:
+            targets = targets + offset
+        filtered = self.filter(targets)
         command = np.clip(filtered, self.lower, self.upper)
         self.filter.state = command.copy()  # the filter continues from what was actually sent
         return command

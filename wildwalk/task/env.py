@@ -63,6 +63,7 @@ from wildwalk.task import termination
 from wildwalk.task.actions import SafeActionPipeline
 from wildwalk.task.attitude import gravity_in_body, inclination, rotation_matrix, up_z, yaw_of
 from wildwalk.task.clock import ExperimentClock
+from wildwalk.task.gait_prior import stepping_offsets
 from wildwalk.task.config import AGENTS, TaskConfig
 from wildwalk.task.heading import HeadingEstimator, heading_change_features
 from wildwalk.task.history import ProprioHistory, clock_features, proprio_size
@@ -204,7 +205,7 @@ class OP3CourtEnv(gymnasium.Env):
     def step(self, action):
         if self._frame is None:
             raise RuntimeError("call reset() before step()")
-        command = self._actions(np.asarray(action, dtype=np.float64))
+        command = self._actions(np.asarray(action, dtype=np.float64), self._gait_offsets())
         self._last_command = command
         previous = self._frame
         frame = self.robot.act(command)
@@ -330,6 +331,15 @@ class OP3CourtEnv(gymnasium.Env):
         if self.config.clock_period_s <= 0:
             return None
         return clock_features(self._steps, self.robot.control_dt, self.config.clock_period_s)
+
+    def _gait_offsets(self) -> np.ndarray | None:
+        """The stepping rhythm's offsets for the command of this step (None without one): at the phase the
+        observation the policy just saw carries, so the policy knows where in the cycle its action lands."""
+        cfg = self.config
+        if cfg.gait_lift == 0 and cfg.gait_sway == 0:
+            return None
+        phase = 2.0 * np.pi * (self._steps * self.robot.control_dt / cfg.clock_period_s)
+        return stepping_offsets(phase, cfg.gait_lift, cfg.gait_sway, cfg.gait_ankle_sway)
 
     def _observation(self, frame: SensorFrame, clock: np.ndarray | None) -> dict[str, np.ndarray]:
         obs = {"proprio": self._history.vector()}

@@ -1,0 +1,83 @@
+"""The stepping rhythm under the actions: its shape, its mirror symmetry, its refusal without a clock, and what it
+does to the real MuJoCo robot (the feet alternate with the clock; the robot stays up without any policy)."""
+
+from __future__ import annotations
+
+import math
+
+import gymnasium
+import numpy as np
+import pytest
+
+import wildwalk  # noqa: F401  (registers the env)
+from wildwalk.errors import ConfigError
+from wildwalk.robot.joint_limits import JOINT_LOWER, JOINT_UPPER, WALK_READY
+from wildwalk.robot.symmetry import mirror_joints
+from wildwalk.task.actions import SafeActionPipeline
+from wildwalk.task.config import TaskConfig
+from wildwalk.task.gait_prior import stepping_offsets
+
+
+def test_off_is_zero_and_each_half_cycle_lifts_one_leg():
+    assert np.all(stepping_offsets(1.0, 0.0, 0.0) == 0)
+    up = stepping_offsets(math.pi / 2, 0.3, 0.1)  # sin φ = 1: over the left foot, the right leg lifted
+    assert up[16] == pytest.approx(0.3) and up[17] == pytest.approx(-0.6) and up[18] == pytest.approx(-0.3)
+    assert up[10] == up[11] == up[12] == 0.0  # the left (stance) leg keeps its pitch joints
+    assert up[9] == up[15] == pytest.approx(0.1) and up[13] == up[19] == pytest.approx(0.1)
+    down = stepping_offsets(3 * math.pi / 2, 0.3, 0.1)
+    assert down[10] == pytest.approx(-0.3) and down[11] == pytest.approx(0.6) and down[16] == 0.0
+
+
+@pytest.mark.parametrize("phase", np.linspace(0, 2 * math.pi, 13))
+def test_half_a_cycle_later_is_the_mirror_image(phase):
+    """What the mirrored transitions assume: mirroring a transition shifts the clock by half a period, so the
+    rhythm there must be the mirror of the rhythm here, or a mirrored transition would be a false one."""
+    here = stepping_offsets(phase, 0.25, 0.06, 1.3)
+    there = stepping_offsets(phase + math.pi, 0.25, 0.06, 1.3)
+    assert np.allclose(mirror_joints(here), there, atol=1e-12)
+
+
+def test_a_rhythm_without_a_clock_is_refused_by_name():
+    with pytest.raises(ConfigError, match="gait_lift"):
+        TaskConfig(gait_lift=0.25)
+    with pytest.raises(ConfigError, match="gait_sway"):
+        TaskConfig(clock_period_s=0.6, gait_sway=-0.1)
+    TaskConfig(clock_period_s=0.6, gait_lift=0.25, gait_sway=0.06)  # with one: fine
+
+
+def test_the_offset_goes_through_the_filter_and_the_safe_ranges():
+    pipe = SafeActionPipeline(JOINT_LOWER, JOINT_UPPER, WALK_READY, alpha=0.5)
+    pipe.reset(np.asarray(WALK_READY))
+    offset = np.zeros(20)
+    offset[11] = 0.4
+    first = pipe(np.zeros(20), offset)
+    assert first[11] == pytest.approx(WALK_READY[11] + 0.2)  # half of it after one step of a 0.5 filter
+    offset[11] = 100.0
+    far = pipe(np.zeros(20), offset)
+    assert far[11] == JOINT_UPPER[11]  # never past the joint's safe range
+
+
+def _feet_and_clock(config: TaskConfig, steps: int, seed: int = 5):
+    env = gymnasium.make("wildwalk/OP3Court-v0", agent="blind", seed=seed, reset_mode="teleport", config=config)
+    obs, _ = env.reset(seed=seed)
+    feet, sines, fell = [], [], False
+    for _ in range(steps):
+        sines.append(float(obs["proprio"][-2]) if config.clock_period_s > 0 else 0.0)
+        obs, _, terminated, truncated, info = env.step(np.zeros(20, np.float32))
+        feet.append(env.unwrapped._velocity.foot_height_difference)  # right sole above left, by kinematics
+        fell |= terminated
+        if terminated or truncated:
+            break
+    env.close()
+    return np.array(feet), np.array(sines), fell
+
+
+def test_on_the_mujoco_robot_the_feet_follow_the_clock_and_it_stays_up():
+    cfg = TaskConfig(clock_period_s=0.6, gait_lift=0.25, gait_sway=0.06, reset_mode="teleport")
+    feet, sines, fell = _feet_and_clock(cfg, 200)
+    assert not fell and len(feet) == 200  # 10 s of stepping in place with no policy at all
+    settled = slice(20, None)
+    assert np.corrcoef(sines[settled], feet[settled])[0, 1] > 0.5  # right foot up while sin φ > 0, then the left
+    assert np.percentile(np.abs(feet[settled]), 90) > 0.015  # feet really leave the floor, by centimetres
+    still, _, fell = _feet_and_clock(TaskConfig(clock_period_s=0.6, reset_mode="teleport"), 100)
+    assert not fell and np.percentile(np.abs(still[20:]), 90) < 0.005  # without it, zero actions stand still

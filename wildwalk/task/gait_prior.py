@@ -1,0 +1,50 @@
+"""A stepping rhythm under the policy's actions: joint offsets about walk-ready that follow the gait clock.
+
+Why: a policy that commands joint targets directly must find stepping by itself, and on a reset-free court the
+first thing it finds is that standing still is safe and every step is a risk (docs/learning.md: every learner
+and reward lever tried moved one dial between stepping-and-falling and standing). Sample-efficient legged RL
+therefore often puts a periodic trajectory generator under the policy and lets the policy modulate it
+(Iscen et al. 2018, "Policies Modulating Trajectory Generators"; Lee et al. 2020, ANYmal's foot-height
+generator under a learned policy). The generator here only *steps in place* — it sways the body over one foot
+and lifts the other, alternately, with no stride and no turn — so walking forward, steering and balancing are
+still the policy's to learn; what it is spared is discovering the rhythm of lifting feet at all.
+
+The shape is the scripted turning step's (:func:`wildwalk.robot.motions.turn_step`: lean over the stance foot by
+hip and ankle roll, lift the swing leg by hip pitch h, knee 2h, ankle pitch h) made smooth and periodic:
+
+    s = sin φ,  φ the gait clock's phase (the observation carries sin φ, cos φ)
+    sway  d = sway · s                        (hip rolls += d, ankle rolls += ankle_sway · d; d > 0: over the left foot)
+    lift  right leg by lift · max(0, s), left leg by lift · max(0, −s)
+
+so the right foot is in the air while the body leans over the left, and half a period later the mirror image —
+which is what the mirrored transitions (:mod:`wildwalk.task.mirror`, a half-period clock shift) assume. It is
+internal time, not a sensor: the same offsets run on the real robot, through the same filter and safe ranges.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+
+from wildwalk.robot.joint_limits import NUM_JOINTS
+
+# Actuator indices (the order of wildwalk.robot.joint_limits / the MuJoCo model).
+_L_HIP_ROLL, _L_HIP_PITCH, _L_KNEE, _L_ANK_PITCH, _L_ANK_ROLL = 9, 10, 11, 12, 13
+_R_HIP_ROLL, _R_HIP_PITCH, _R_KNEE, _R_ANK_PITCH, _R_ANK_ROLL = 15, 16, 17, 18, 19
+
+
+def stepping_offsets(phase: float, lift: float, sway: float, ankle_sway: float = 1.0) -> np.ndarray:
+    """The generator's joint offsets (radians, actuator order) at clock phase ``phase`` (radians)."""
+    s = float(np.sin(phase))
+    out = np.zeros(NUM_JOINTS)
+    d = sway * s
+    out[[_L_HIP_ROLL, _R_HIP_ROLL]] += d
+    out[[_L_ANK_ROLL, _R_ANK_ROLL]] += ankle_sway * d
+    h_right, h_left = lift * max(0.0, s), lift * max(0.0, -s)
+    # left leg: hip pitch negative, knee and ankle pitch positive flex it; the right leg mirrors every sign
+    out[_L_HIP_PITCH] -= h_left
+    out[_L_KNEE] += 2 * h_left
+    out[_L_ANK_PITCH] += h_left
+    out[_R_HIP_PITCH] += h_right
+    out[_R_KNEE] -= 2 * h_right
+    out[_R_ANK_PITCH] -= h_right
+    return out
