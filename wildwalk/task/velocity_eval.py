@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 
 from wildwalk.robot.joint_limits import WALK_READY, clip
+from wildwalk.task.gait_prior import stepping_offsets
 from wildwalk.task.attitude import inclination, rot_z, yaw_of
 from wildwalk.task.heading import HeadingEstimator
 from wildwalk.task.velocity import VelocityEstimator
@@ -58,20 +59,9 @@ def scripted_walk(t: float, freq: float = 2.0, sway: float = 0.08, lift: float =
     """An open-loop gait found by a small search in simulation (≈ 0.1 m/s, nearly straight): a sideways sway on the
     rolls shifts the weight, the unloaded leg folds (hip, knee, ankle) to lift its foot, and both hips swing a
     quarter period out of phase with the sway so the lifted foot moves forward."""
-    q = np.array(WALK_READY)
     p = 2 * math.pi * freq * t
-    y = sway * math.sin(p)
-    q[L_HIP_ROLL] += y
-    q[R_HIP_ROLL] += y
-    q[L_ANK_ROLL] -= y
-    q[R_ANK_ROLL] -= y
-    left, right = lift * max(0.0, math.sin(p)), lift * max(0.0, -math.sin(p))
-    q[L_HIP_PITCH] -= left
-    q[L_KNEE] += 2 * left
-    q[L_ANK_PITCH] += left
-    q[R_HIP_PITCH] += right
-    q[R_KNEE] -= 2 * right
-    q[R_ANK_PITCH] -= right
+    # the stepping rhythm of the gait prior, half a cycle on and with the sway's hip and ankle rolls opposed
+    q = np.array(WALK_READY) + stepping_offsets(p + math.pi, lift, -sway, ankle_sway=-1.0)
     s = swing * math.sin(p - math.pi / 2)
     q[L_HIP_PITCH] -= s
     q[R_HIP_PITCH] -= s
