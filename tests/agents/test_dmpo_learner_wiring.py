@@ -18,6 +18,7 @@ import pytest
 from wildwalk.agents.dmpo import DMPOAgent, DMPOConfig
 from wildwalk.agents.dmpo import losses as L
 from wildwalk.agents.dmpo.learner import dmpo_losses, sgd_step
+from wildwalk.errors import ConfigError
 from wildwalk.types import Batch
 
 A, B = 3, 6
@@ -89,9 +90,15 @@ def reference_losses(networks, config, params, duals, target_params, batch, key)
     next_probs = _softmax(np.asarray(next_logits, np.float64), -1)  # (N, B, K)
     actions = np.asarray(actions, np.float64)
 
-    # Critic: cross-entropy to the n-step target r + (γ^k Π d) · z, bootstrapped from the sample mixture.
+    # Critic: cross-entropy to the n-step target r + (γ^k Π d) · z, bootstrapped from the sample mixture, or
+    # (critic_bootstrap "mean") from the target critic at the target policy's mean action alone.
     atoms = batch.reward[:, None].astype(np.float64) + batch.discount[:, None].astype(np.float64) * z[None]
-    target = _project(atoms, next_probs.mean(0), z)
+    if config.critic_bootstrap == "mean":
+        bootstrap = _softmax(np.asarray(cri.apply(target_params["critic"], enc.apply(
+            target_params["encoder"], batch.next_observation), t_mean), np.float64), -1)
+    else:
+        bootstrap = next_probs.mean(0)
+    target = _project(atoms, bootstrap, z)
     logits = np.asarray(cri.apply(params["critic"], enc.apply(params["encoder"], batch.observation), batch.action),
                         np.float64)
     log_p = logits - np.log(np.exp(logits - logits.max(-1, keepdims=True)).sum(-1, keepdims=True)) - logits.max(
@@ -131,6 +138,27 @@ def test_losses_are_wired_as_the_algorithm_states(setup):
     assert np.mean(outside < 0) > 0.2  # precondition: many sampled actions lie outside the box
     for name in ("critic", "policy", "dual"):
         assert float(got[name]) == pytest.approx(want[name], rel=1e-5), name
+
+
+def test_the_mean_bootstrap_changes_the_critic_target_alone(setup):
+    """critic_bootstrap="mean": the critic's target bootstraps from the target critic at the target policy's mean
+    action; the E-step and the M-step still score the N samples (their losses unchanged). Mutations killed: the
+    mean scored by the online critic, the option ignored, the policy's losses switched to the mean too."""
+    networks, state, batch = setup
+    key = jax.random.PRNGKey(3)
+    config = CONFIG.replace(critic_bootstrap="mean")
+    got, _ = dmpo_losses(networks, config, state.params, state.duals, state.target_params, batch, key)
+    want, _ = reference_losses(networks, config, state.params, state.duals, state.target_params, batch, key)
+    paper, _ = dmpo_losses(networks, CONFIG, state.params, state.duals, state.target_params, batch, key)
+    assert float(got["critic"]) == pytest.approx(want["critic"], rel=1e-5)
+    assert abs(float(got["critic"]) - float(paper["critic"])) > 1e-3  # a wide policy: its samples' mixture differs
+    for name in ("policy", "dual"):
+        assert float(got[name]) == pytest.approx(float(paper[name]), rel=1e-6), name
+
+
+def test_an_unknown_bootstrap_is_refused_by_name():
+    with pytest.raises(ConfigError, match="critic_bootstrap"):
+        DMPOConfig(critic_bootstrap="max")
 
 
 def test_one_step_moves_every_group_by_its_own_adam_step_down_its_gradient(setup):

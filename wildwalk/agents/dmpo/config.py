@@ -13,6 +13,9 @@ import math
 from wildwalk.errors import ConfigError
 
 
+CRITIC_BOOTSTRAPS = ("policy", "mean")
+
+
 @dataclasses.dataclass(frozen=True)
 class DMPOConfig:
     # --- optimisation -------------------------------------------------------------------------------------------
@@ -46,6 +49,14 @@ class DMPOConfig:
     steps_per_call: int = 8
 
     # --- distributional critic ------------------------------------------------------------------------------------
+    # What the critic's n-step target bootstraps from at o': "policy", the mixture over the N actions sampled from
+    # the target policy (the paper's DMPO: the value of the stochastic policy that collects the data), or "mean",
+    # the target policy's mean action (the value of acting with a now and with the policy's mean afterwards, as
+    # deterministic-policy learners bootstrap: TD3, DDPG). Why "mean" can matter: evaluation and a deployed policy
+    # act with the mean, and where the acting noise is what throws the robot over (a standing OP3 under σ 0.1 pink
+    # noise falls within seconds), "policy" prices every future step's noise into each state's value, so a gait
+    # that is safe without noise looks as risky as its noisy rollouts. The E-step's samples are unchanged.
+    critic_bootstrap: str = "policy"
     num_atoms: int = 51
     v_min: float = -150.0
     v_max: float = 150.0
@@ -120,6 +131,8 @@ class DMPOConfig:
             raise ConfigError("critic_dropout", d, "a number in [0, 1) (0 = no dropout)")
         if not isinstance(self.critic_layer_norm, bool):
             raise ConfigError("critic_layer_norm", self.critic_layer_norm, "true | false")
+        if self.critic_bootstrap not in CRITIC_BOOTSTRAPS:
+            raise ConfigError("critic_bootstrap", self.critic_bootstrap, " | ".join(CRITIC_BOOTSTRAPS))
         if self.encoder_stem not in ("space_to_depth", "avg_pool", "none"):
             raise ConfigError("encoder_stem", self.encoder_stem, "'space_to_depth', 'avg_pool' or 'none'")
 

@@ -6,7 +6,8 @@ One step, top to bottom (see ``dmpo_losses``):
      (augment.py). With ``image_shift`` (vision): every sampled o and o' shifted by a few pixels (DrQ).
   1. At the bootstrap states o' = o_{t+k}: sample N actions from the target policy; score them with the target
      critic (its distribution for the critic target, its mean for the E-step).
-  2. Critic: cross-entropy to the projected n-step target, the bootstrap a mixture over the N sampled actions.
+  2. Critic: cross-entropy to the projected n-step target, the bootstrap a mixture over the N sampled actions
+     (or, with ``critic_bootstrap="mean"``, the target critic at the target policy's mean action).
      Its gradient also trains the image encoder; nothing else does.
   3. Policy (MPO) at o': E-step weights from the temperature dual (plus the action-penalty objective), then the
      decoupled weighted-maximum-likelihood M-step with per-dimension KL constraints. The policy sees the online
@@ -134,7 +135,12 @@ def dmpo_losses(
     # 2. Critic: n-step distributional TD with the bootstrap a mixture over the sampled actions.
     features = enc.apply(params["encoder"], observation)
     logits = cri.apply(params["critic"], features, action, **online_drop)
-    critic_loss, _ = L.categorical_critic_loss(logits, batch.reward, batch.discount, next_probs.mean(0), support)
+    if config.critic_bootstrap == "mean":  # the value of continuing with the target policy's mean action
+        mean_logits = cri.apply(target_params["critic"], target_features, t_mean, **target_drop)  # (B, K)
+        bootstrap_probs = sg(jax.nn.softmax(mean_logits, axis=-1))
+    else:  # the paper's: a mixture over the target policy's samples
+        bootstrap_probs = next_probs.mean(0)
+    critic_loss, _ = L.categorical_critic_loss(logits, batch.reward, batch.discount, bootstrap_probs, support)
 
     # 3. Policy: E-step (temperature duals), M-step (decoupled per-dimension KL).
     temperature = L.softplus_dual(duals["temperature"])
