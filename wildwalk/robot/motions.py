@@ -99,7 +99,8 @@ class TurnStepParams:
     phase_s: float = 0.1  # each of the nine moves of a cycle
 
 
-def _lifted(q: np.ndarray, side: str, h: float) -> np.ndarray:
+def lifted(q: np.ndarray, side: str, h: float) -> np.ndarray:
+    """``q`` with the ``side`` leg folded to lift its foot: hip pitch by h, knee by 2h, ankle pitch by h."""
     q = q.copy()
     if side == "left":  # left leg: hip pitch negative, knee and ankle pitch positive flex it
         q[_L_HIP_PITCH] -= h
@@ -112,7 +113,7 @@ def _lifted(q: np.ndarray, side: str, h: float) -> np.ndarray:
     return q
 
 
-def _shifted(q: np.ndarray, d: float, ankle: float) -> np.ndarray:
+def shifted(q: np.ndarray, d: float, ankle: float) -> np.ndarray:
     """Both hip rolls and ankle rolls by ``d`` (> 0 leans the body over the left foot)."""
     q = q.copy()
     q[[_L_HIP_ROLL, _R_HIP_ROLL]] += d
@@ -142,25 +143,25 @@ def turn_step(direction: int, params: TurnStepParams = TurnStepParams()) -> Moti
     d = p.shift * direction
     base = np.asarray(WALK_READY, dtype=np.float64)
     poses = []
-    q = _shifted(base, d, p.ankle_shift)
+    q = shifted(base, d, p.ankle_shift)
     poses.append(q)  # lean over the stance foot
-    q = _lifted(q, swing, p.lift)
+    q = lifted(q, swing, p.lift)
     poses.append(q)  # lift the swing foot
     q = q.copy()
     q[yaw] += twist
     poses.append(q)  # twist the stance hip: the body turns
-    q = _shifted(_lifted(_shifted(q, -d, p.ankle_shift), swing, -p.lift), d, p.ankle_shift)
+    q = shifted(lifted(shifted(q, -d, p.ankle_shift), swing, -p.lift), d, p.ankle_shift)
     poses.append(q)  # put the swing foot down
-    q = _shifted(q, -2 * d, p.ankle_shift)
+    q = shifted(q, -2 * d, p.ankle_shift)
     poses.append(q)  # lean over the other foot
-    q = _lifted(q, stance, p.lift)
+    q = lifted(q, stance, p.lift)
     poses.append(q)  # lift the first foot
     q = q.copy()
     q[yaw] -= twist
     poses.append(q)  # untwist its hip in the air
-    q = _lifted(q, stance, -p.lift)
+    q = lifted(q, stance, -p.lift)
     poses.append(q)  # put it down
-    poses.append(_shifted(q, d, p.ankle_shift))  # back to walk-ready
+    poses.append(shifted(q, d, p.ankle_shift))  # back to walk-ready
     name = f"turn {'left' if direction > 0 else 'right'}, one step cycle"
     return Motion(0, name, tuple(Keyframe(p.phase_s, tuple(float(v) for v in pose)) for pose in poses))
 

@@ -63,10 +63,10 @@ from wildwalk.task import termination
 from wildwalk.task.actions import SafeActionPipeline
 from wildwalk.task.attitude import gravity_in_body, inclination, rotation_matrix, up_z, yaw_of
 from wildwalk.task.clock import ExperimentClock
-from wildwalk.task.gait_prior import stepping_offsets
 from wildwalk.task.config import AGENTS, TaskConfig
+from wildwalk.task.gait_prior import stepping_offsets
 from wildwalk.task.heading import HeadingEstimator, heading_change_features
-from wildwalk.task.history import ProprioHistory, clock_features, proprio_size
+from wildwalk.task.history import ProprioHistory, clock_features, clock_phase, proprio_size
 from wildwalk.task.relabel import EXTRA_KEY as REWARD_INPUTS_KEY, reward_inputs
 from wildwalk.task.standup import StandUpController, StandUpReport
 from wildwalk.task.turn import TurnController, TurnReport
@@ -338,7 +338,7 @@ class OP3CourtEnv(gymnasium.Env):
         cfg = self.config
         if cfg.gait_lift == 0 and cfg.gait_sway == 0:
             return None
-        phase = 2.0 * np.pi * (self._steps * self.robot.control_dt / cfg.clock_period_s)
+        phase = clock_phase(self._steps, self.robot.control_dt, cfg.clock_period_s)
         return stepping_offsets(phase, cfg.gait_lift, cfg.gait_sway, cfg.gait_ankle_sway)
 
     def _observation(self, frame: SensorFrame, clock: np.ndarray | None) -> dict[str, np.ndarray]:

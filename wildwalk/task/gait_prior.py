@@ -26,25 +26,12 @@ from __future__ import annotations
 import numpy as np
 
 from wildwalk.robot.joint_limits import NUM_JOINTS
-
-# Actuator indices (the order of wildwalk.robot.joint_limits / the MuJoCo model).
-_L_HIP_ROLL, _L_HIP_PITCH, _L_KNEE, _L_ANK_PITCH, _L_ANK_ROLL = 9, 10, 11, 12, 13
-_R_HIP_ROLL, _R_HIP_PITCH, _R_KNEE, _R_ANK_PITCH, _R_ANK_ROLL = 15, 16, 17, 18, 19
+from wildwalk.robot.motions import lifted, shifted
 
 
 def stepping_offsets(phase: float, lift: float, sway: float, ankle_sway: float = 1.0) -> np.ndarray:
     """The generator's joint offsets (radians, actuator order) at clock phase ``phase`` (radians)."""
     s = float(np.sin(phase))
-    out = np.zeros(NUM_JOINTS)
-    d = sway * s
-    out[[_L_HIP_ROLL, _R_HIP_ROLL]] += d
-    out[[_L_ANK_ROLL, _R_ANK_ROLL]] += ankle_sway * d
-    h_right, h_left = lift * max(0.0, s), lift * max(0.0, -s)
-    # left leg: hip pitch negative, knee and ankle pitch positive flex it; the right leg mirrors every sign
-    out[_L_HIP_PITCH] -= h_left
-    out[_L_KNEE] += 2 * h_left
-    out[_L_ANK_PITCH] += h_left
-    out[_R_HIP_PITCH] += h_right
-    out[_R_KNEE] -= 2 * h_right
-    out[_R_ANK_PITCH] -= h_right
-    return out
+    out = shifted(np.zeros(NUM_JOINTS), sway * s, ankle_sway)
+    out = lifted(out, "right", lift * max(0.0, s))
+    return lifted(out, "left", lift * max(0.0, -s))

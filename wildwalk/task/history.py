@@ -43,10 +43,15 @@ def proprio_size(history_length: int = 5, clock: bool = False) -> int:
     return history_length * sum(w for _, w in HISTORY_FIELDS) + HEADING_FEATURES + (CLOCK_FEATURES if clock else 0)
 
 
+def clock_phase(steps: int, control_dt: float, period_s: float) -> float:
+    """φ = 2π·steps·control_dt/period_s: the gait clock's phase ``steps`` control steps into an episode (φ = 0 at
+    the episode's first observation)."""
+    return 2.0 * np.pi * (steps * control_dt / period_s)
+
+
 def clock_features(steps: int, control_dt: float, period_s: float) -> np.ndarray:
-    """(sin φ, cos φ) with φ = 2π·steps·control_dt/period_s: the gait clock's phase ``steps`` control steps into
-    an episode (φ = 0 at the episode's first observation)."""
-    phase = 2.0 * np.pi * (steps * control_dt / period_s)
+    """(sin φ, cos φ) of :func:`clock_phase`: what the observation carries."""
+    phase = clock_phase(steps, control_dt, period_s)
     return np.array([np.sin(phase), np.cos(phase)], dtype=np.float32)
 
 

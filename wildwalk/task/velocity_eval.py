@@ -23,8 +23,8 @@ from typing import Any
 import numpy as np
 
 from wildwalk.robot.joint_limits import WALK_READY, clip
-from wildwalk.task.gait_prior import stepping_offsets
 from wildwalk.task.attitude import inclination, rot_z, yaw_of
+from wildwalk.task.gait_prior import stepping_offsets
 from wildwalk.task.heading import HeadingEstimator
 from wildwalk.task.velocity import VelocityEstimator
 
