@@ -28,7 +28,9 @@ the milestones are recomputed from the run's ``metrics.jsonl`` every time, so no
 
 Output: ``RUN/learn_to_walk.json`` and ``RUN/learn_to_walk.png`` (or ``--out PREFIX`` → PREFIX.json, PREFIX.png),
 rewritten at every poll; with ``--final-eval-episodes N`` (default 10) a closing ``wildwalk eval --json`` over N
-nominal-court episodes is added under ``final_eval``.
+nominal-court episodes is added under ``final_eval``. With ``--eval-checkpoints N`` also PREFIX.md: the evaluated
+checkpoints as the Markdown table docs/learning.md carries, and (``--seeds``) under ``best_steady`` each seed's
+fastest checkpoint at <= 1 fall/min, their median, the worst, and by what factor they miss 0.25 m/s.
 """
 
 from __future__ import annotations
@@ -346,6 +348,8 @@ def drive_run(args, run_dir: Path, steps: int, extra: list[str]) -> dict:
             result["checkpoint_evals"] = evaluate_checkpoints(run_dir, args.eval_checkpoints, args.eval_seed,
                                                               args.max_falls_per_min, args.eval_checkpoints_every)
             write(result, prefix)
+            if not args.seeds:
+                write_table({run_seed(result): result}, args, prefix)
         return result
     if (run_dir / "config.json").exists():
         cfg = json.loads((run_dir / "config.json").read_text())
@@ -379,6 +383,8 @@ def drive_run(args, run_dir: Path, steps: int, extra: list[str]) -> dict:
         result["checkpoint_evals"] = evaluate_checkpoints(run_dir, args.eval_checkpoints, args.eval_seed,
                                                           args.max_falls_per_min, args.eval_checkpoints_every)
         write(result, prefix)
+        if not args.seeds:
+            write_table({run_seed(result): result}, args, prefix)
     print(summary_line(result))
     if result.get("final_eval"):
         fe = result["final_eval"]
@@ -538,7 +544,7 @@ def evaluate_checkpoints(run_dir: Path, episodes: int, seed: int, max_falls_per_
     criterion: the milestone the periodic 2-episode evaluations only hint at. With ``every`` > 0, only the first
     checkpoint past each multiple of ``every`` env steps (the same points on every seed and machine, however many
     checkpoints the clock added): what docs/learning.md's 10-episode tables evaluate."""
-    from wildwalk.eval.selection import evaluate_checkpoints as evaluate_selected, first_meeting
+    from wildwalk.eval.selection import best_checkpoint, evaluate_checkpoints as evaluate_selected, first_meeting
 
     def show(name: str, row: dict) -> None:
         print(f"  {name}: {row['env_steps']:,} env steps, {row.get('forward_speed_mean') or 0:.3f} m/s, "
@@ -550,8 +556,72 @@ def evaluate_checkpoints(run_dir: Path, episodes: int, seed: int, max_falls_per_
         hit = first_meeting(rows, v, max_falls_per_min)
         first[name] = None if hit is None else {"env_steps": hit["env_steps"], "forward_speed_mean":
                                                 hit["forward_speed_mean"], "falls_per_min": hit["falls_per_min"]}
+    best = best_checkpoint(rows, max_falls_per_min)
+    steady = None if best is None else {k: best[k] for k in ("env_steps", "forward_speed_mean", "falls_per_min")}
     return {"episodes": episodes, "seed": seed, "every_env_steps": every or None, "checkpoints": rows,
-            "milestones": first}
+            "milestones": first, "best_steady": steady}
+
+
+def best_steady_summary(per_seed: dict[int, dict], target: float = THRESHOLDS["walk_0.25"]) -> dict | None:
+    """Per seed the fastest evaluated checkpoint that falls at most the milestone's falls per minute, their median and
+    the worst, and how far each misses ``target``: the number that says by how much a missed milestone is missed
+    (a seed with no steady checkpoint counts 0 m/s). None unless every seed's checkpoints were evaluated."""
+    import statistics
+
+    if not per_seed or not all(r.get("checkpoint_evals") for r in per_seed.values()):
+        return None
+    best = {s: r["checkpoint_evals"].get("best_steady") for s, r in per_seed.items()}
+    speed = {s: 0.0 if b is None else float(b["forward_speed_mean"]) for s, b in best.items()}
+    worst = min(speed.values())
+
+    def factor(v: float) -> float | None:  # target / speed: 2.0 = half the target speed; None: never moved
+        return None if v <= 0 else target / v
+
+    return {"target_speed": target, "speed_per_seed": speed,
+            "env_steps_per_seed": {s: None if b is None else b["env_steps"] for s, b in best.items()},
+            "falls_per_min_per_seed": {s: None if b is None else b["falls_per_min"] for s, b in best.items()},
+            "median_speed": statistics.median(speed.values()), "worst_speed": worst,
+            "seeds_at_target": sum(v >= target for v in speed.values()),
+            "short_by_best_seed": factor(max(speed.values())), "short_by_worst_seed": factor(worst)}
+
+
+def checkpoint_table(per_seed: dict[int, dict], every: int, label: str = "", max_falls_per_min: float = 1.0) -> str:
+    """The 10-episode checkpoint evaluations as a Markdown table for docs/learning.md: a row per seed, a column per
+    ``every`` env steps (the first evaluated checkpoint in [k·every, (k+1)·every), as speed/falls per minute), the
+    mean over those, and the best steady one (fastest at ≤ the milestone's falls per minute, with its env steps)."""
+    every = every or 10_000
+    rows = {s: (r.get("checkpoint_evals") or {}).get("checkpoints") or [] for s, r in sorted(per_seed.items())}
+    last = max((c["env_steps"] or 0 for cs in rows.values() for c in cs), default=0)
+    marks = list(range(every, last + 1, every))
+    lines = ["| run | " + " | ".join(f"{m // 1000}k" for m in marks) + f" | mean | best at ≤ {max_falls_per_min:g} fall/min |",
+             "|---" * (len(marks) + 3) + "|"]
+    for seed, cs in rows.items():
+        picked = []
+        cells = []
+        for m in marks:
+            c = next((c for c in cs if m <= (c["env_steps"] or 0) < m + every), None)
+            cells.append("" if c is None else f"{c['forward_speed_mean'] or 0:.3f}/{c['falls_per_min'] or 0:.2f}")
+            if c is not None:
+                picked.append(c)
+        mean = ("" if not picked else f"{sum(c['forward_speed_mean'] or 0 for c in picked) / len(picked):.3f}/"
+                f"{sum(c['falls_per_min'] or 0 for c in picked) / len(picked):.2f}")
+        b = per_seed[seed]["checkpoint_evals"].get("best_steady") if per_seed[seed].get("checkpoint_evals") else None
+        best = "—" if b is None else f"{b['forward_speed_mean']:.3f} ({b['env_steps'] // 1000}k)"
+        lines.append(f"| seed {seed}{', ' + label if label else ''} | " + " | ".join(cells) + f" | {mean} | {best} |")
+    return "\n".join(lines) + "\n"
+
+
+def run_seed(result: dict) -> int:
+    """The seed a run was trained with (its config.json's), to label its row."""
+    return int(((result.get("config") or {}).get("train") or {}).get("seed", 0))
+
+
+def write_table(per_seed: dict[int, dict], args, prefix: Path) -> None:
+    """PREFIX.md: :func:`checkpoint_table` of the evaluated checkpoints (nothing when none were evaluated)."""
+    if any(r.get("checkpoint_evals") for r in per_seed.values()):
+        prefix.parent.mkdir(parents=True, exist_ok=True)
+        table = checkpoint_table(per_seed, args.eval_checkpoints_every, max_falls_per_min=args.max_falls_per_min)
+        prefix.with_suffix(".md").write_text(table)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -625,7 +695,8 @@ def main(argv: list[str] | None = None) -> int:
                                   f" nominal episodes, seed {args.eval_seed}: speed >= threshold, <= "
                                   f"{args.max_falls_per_min} falls/min" if args.eval_checkpoints else None,
                                   "other": "periodic evaluations during training (--eval-episodes each)"},
-                     "milestones": summary, "machine": machine(), "date": time.strftime("%Y-%m-%d %H:%M %Z"),
+                     "milestones": summary, "best_steady": best_steady_summary(per_seed),
+                     "machine": machine(), "date": time.strftime("%Y-%m-%d %H:%M %Z"),
                      "command": command,
                      "per_seed": {s: {"milestones": r["milestones"], "final_eval": r.get("final_eval"),
                                       "checkpoint_evals": r.get("checkpoint_evals"),
@@ -633,9 +704,15 @@ def main(argv: list[str] | None = None) -> int:
         prefix.parent.mkdir(parents=True, exist_ok=True)
         prefix.with_suffix(".json").write_text(json.dumps(aggregate, indent=2, sort_keys=True, default=str) + "\n")
         plot_seeds(per_seed, summary, prefix.with_suffix(".png"), f"{args.agent} agent, seeds {sorted(per_seed)}")
+        write_table(per_seed, args, prefix)
     for name, m in seeds_summary(per_seed).items():
         print(f"{name}: {m['seeds_reached']}/{m['seeds']} seeds; median {m['median_env_steps']}, worst "
               f"{m['worst_env_steps']} env steps; per seed {m['env_steps_per_seed']}")
+    steady = best_steady_summary(per_seed)
+    if steady is not None:
+        print(f"best steady checkpoint: {steady['seeds_at_target']}/{len(per_seed)} seeds at "
+              f"{steady['target_speed']} m/s; median {steady['median_speed']:.3f}, worst {steady['worst_speed']:.3f} "
+              f"m/s; per seed {steady['speed_per_seed']}")
     return 0
 
 

@@ -135,3 +135,38 @@ def test_a_poll_that_asks_to_stop_sends_one_sigterm(ltw, tmp_path):
     with (tmp_path / "log").open("w") as log:  # stop once it is up (its SIGTERM handler in place)
         code, interrupted, stopped = ltw.supervise(lambda: cmd, log, ready.exists, 0.1, max_restarts=5)
     assert (code, interrupted, stopped) == (0, False, True)
+
+
+def _evaluated(*rows):
+    """A seed's result with 10-episode checkpoint evaluations (env steps, m/s, falls/min), as the benchmark makes."""
+    from wildwalk.eval.selection import best_checkpoint
+
+    checkpoints = [{"env_steps": n, "forward_speed_mean": v, "falls_per_min": f} for n, v, f in rows]
+    best = best_checkpoint(checkpoints, 1.0)
+    return {"checkpoint_evals": {"checkpoints": checkpoints, "every_env_steps": 10_000,
+                                 "best_steady": None if best is None else dict(best)}}
+
+
+def test_best_steady_checkpoints_say_by_how_much_each_seed_misses_the_target(ltw):
+    """The number a missed milestone is reported with: per seed the fastest checkpoint at <= 1 fall/min (a fast
+    checkpoint that falls does not count), the median and the worst over seeds, and target / speed."""
+    per_seed = {0: _evaluated((10_050, 0.30, 12.0), (20_100, 0.125, 0.8), (30_000, 0.05, 0.0)),
+                1: _evaluated((10_000, 0.0625, 1.0), (20_000, 0.02, 0.0)),
+                2: _evaluated((10_020, 0.40, 30.0))}  # never steady: counts 0 m/s, the worst
+    s = ltw.best_steady_summary(per_seed)
+    assert s["speed_per_seed"] == {0: 0.125, 1: 0.0625, 2: 0.0}
+    assert s["env_steps_per_seed"] == {0: 20_100, 1: 10_000, 2: None}
+    assert s["median_speed"] == 0.0625 and s["worst_speed"] == 0.0 and s["seeds_at_target"] == 0
+    assert s["short_by_best_seed"] == pytest.approx(2.0) and s["short_by_worst_seed"] is None
+    assert ltw.best_steady_summary({0: per_seed[0], 1: {"milestones": {}}}) is None  # one seed not evaluated
+
+
+def test_checkpoint_table_has_a_column_per_grid_step_and_the_best_steady_checkpoint(ltw):
+    per_seed = {0: _evaluated((10_050, 0.30, 12.0), (20_100, 0.125, 0.8), (40_000, 0.05, 0.0)),
+                2: _evaluated((10_020, 0.40, 30.0))}
+    lines = ltw.checkpoint_table(per_seed, 10_000, label="mean bootstrap").splitlines()
+    assert lines[0] == "| run | 10k | 20k | 30k | 40k | mean | best at ≤ 1 fall/min |"
+    assert lines[2] == ("| seed 0, mean bootstrap | 0.300/12.00 | 0.125/0.80 |  | 0.050/0.00 | 0.158/4.27 "
+                        "| 0.125 (20k) |")
+    assert lines[3] == "| seed 2, mean bootstrap | 0.400/30.00 |  |  |  | 0.400/30.00 | — |"
+    assert len(lines) == 4
