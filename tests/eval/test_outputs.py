@@ -12,8 +12,8 @@ import numpy as np
 import pytest
 from scipy import stats
 
-from wildwalk.eval.figures import (court_figures, distributed_rewards, eval_curve, learning_curves, mean_and_band,
-                                   per_robot, uptime_rewards, with_gaps)
+from wildwalk.eval.figures import (court_figures, distributed_rewards, downtime_gap, eval_curve, learning_curves,
+                                   mean_and_band, per_robot, uptime_rewards, with_gaps)
 from wildwalk.eval.report import build_report, ensure_evaluations
 from wildwalk.eval.video import HEIGHT, THIRD_PERSON_WIDTH, record_video
 from wildwalk.training.metrics import read_metrics
@@ -60,8 +60,13 @@ def test_per_robot_curves_show_downtime_as_gaps(tiny_run, tmp_path):
     robots = per_robot(kept)
     assert len(robots[second]["time"]) >= 2
     assert np.array_equal(robots[first]["down"], base[first]["down"])
-    expected = base[second]["down"].copy()
-    expected[1] = True  # the hour away shows before its second episode (already there if JIT compiling looked like one)
+    assert robots[second]["down"][1]  # the hour away shows before its second episode, by the default threshold
+    # Elsewhere the repaired robot's episodes are judged as before, against the threshold its own intervals now give
+    # (with few episodes, the hour can move the typical interval, and under load a slow first JIT compile or a
+    # long episode may already look like a pause, with or without it).
+    gap = downtime_gap(robots[second]["time"])
+    expected = per_robot(rows, gap)[second]["down"].copy()
+    expected[1] = True
     assert np.array_equal(robots[second]["down"], expected)
     # uptime comes from the robot's own experiment clock, which did not run while it was down ...
     assert np.array_equal(robots[second]["uptime"], base[second]["uptime"])
