@@ -342,14 +342,17 @@ def drive_run(args, run_dir: Path, steps: int, extra: list[str]) -> dict:
         write(result, prefix)
         return result
 
+    def add_checkpoint_evals(result: dict) -> None:  # the 10-episode checkpoint evaluations, then the report again
+        result["checkpoint_evals"] = evaluate_checkpoints(run_dir, args.eval_checkpoints, args.eval_seed,
+                                                          args.max_falls_per_min, args.eval_checkpoints_every)
+        write(result, prefix)
+        if not args.seeds:
+            write_table({run_seed(result): result}, args, prefix)
+
     if args.report_only:
         result = report()
         if args.eval_checkpoints:
-            result["checkpoint_evals"] = evaluate_checkpoints(run_dir, args.eval_checkpoints, args.eval_seed,
-                                                              args.max_falls_per_min, args.eval_checkpoints_every)
-            write(result, prefix)
-            if not args.seeds:
-                write_table({run_seed(result): result}, args, prefix)
+            add_checkpoint_evals(result)
         return result
     if (run_dir / "config.json").exists():
         cfg = json.loads((run_dir / "config.json").read_text())
@@ -380,11 +383,7 @@ def drive_run(args, run_dir: Path, steps: int, extra: list[str]) -> dict:
         result["final_eval"] = final_eval(run_dir, args.final_eval_episodes, seed=12345)
         write(result, prefix)
     if args.eval_checkpoints:
-        result["checkpoint_evals"] = evaluate_checkpoints(run_dir, args.eval_checkpoints, args.eval_seed,
-                                                          args.max_falls_per_min, args.eval_checkpoints_every)
-        write(result, prefix)
-        if not args.seeds:
-            write_table({run_seed(result): result}, args, prefix)
+        add_checkpoint_evals(result)
     print(summary_line(result))
     if result.get("final_eval"):
         fe = result["final_eval"]
@@ -708,7 +707,7 @@ def main(argv: list[str] | None = None) -> int:
     for name, m in seeds_summary(per_seed).items():
         print(f"{name}: {m['seeds_reached']}/{m['seeds']} seeds; median {m['median_env_steps']}, worst "
               f"{m['worst_env_steps']} env steps; per seed {m['env_steps_per_seed']}")
-    steady = best_steady_summary(per_seed)
+    steady = aggregate["best_steady"] if per_seed else None
     if steady is not None:
         print(f"best steady checkpoint: {steady['seeds_at_target']}/{len(per_seed)} seeds at "
               f"{steady['target_speed']} m/s; median {steady['median_speed']:.3f}, worst {steady['worst_speed']:.3f} "
