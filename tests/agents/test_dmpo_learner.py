@@ -283,3 +283,75 @@ def test_critic_dropout_acts_only_while_the_critic_learns():
 def test_critic_dropout_outside_zero_one_is_refused(rate):
     with pytest.raises(ConfigError, match="critic_dropout"):
         SMALL.replace(critic_dropout=rate)
+
+
+def _adam_moments(opt_state) -> list[np.ndarray]:
+    """The Adam first and second moments and step counts inside an optax chain's state, as numpy arrays."""
+    out = []
+    for part in jax.tree.leaves(opt_state, is_leaf=lambda x: hasattr(x, "mu")):
+        if hasattr(part, "mu"):
+            out += [np.asarray(x) for x in jax.tree.leaves((part.mu, part.nu, part.count))]
+    return out
+
+
+def test_periodic_reset_redraws_everything_learned_and_keeps_the_counters():
+    """``reset_interval`` (primacy-bias resets): the steps before a reset are exactly those without resets; the
+    reset after step 3 leaves the state a fresh ``init_state`` would have — parameters from the documented key,
+    targets equal to them, duals at their initial values, Adam moments and counts at zero — with the update and
+    skip counters and the random stream kept; learning then goes on from the fresh networks."""
+    from wildwalk.agents.dmpo.learner import init_duals, reset_key
+
+    batches = [make_batch(BLIND, seed=s) for s in range(4)]
+    plain = DMPOAgent(SMALL, BLIND, ACTIONS, seed=5)
+    reset = DMPOAgent(SMALL.replace(reset_interval=3), BLIND, ACTIONS, seed=5)
+    for b in batches[:2]:
+        plain.learner.step(b)
+        reset.learner.step(b)
+    assert tree_equal(plain.learner.state, reset.learner.state)  # nothing differs before the first reset
+    key_of_step_3 = jax.random.split(reset.learner.state.key)[0]
+    plain.learner.step(batches[2])
+    m = reset.learner.step(batches[2])
+    s = reset.learner.state
+    assert m["network_resets"] == 1 and reset.learner.sgd_steps == 3 and reset.learner.skipped_updates == 0
+
+    fresh = DMPOAgent(SMALL, BLIND, ACTIONS, seed=0).networks.init(jax.random.split(reset_key(key_of_step_3, 3))[1])
+    assert tree_equal(s.params, fresh) and tree_equal(s.target_params, fresh)
+    assert not tree_equal(s.params, plain.learner.state.params)  # the trained networks are gone
+    for name, value in init_duals(SMALL, A).items():
+        np.testing.assert_array_equal(np.asarray(s.duals[name]), np.asarray(value))
+    moments = _adam_moments(s.opt_state)
+    assert moments and all(not np.any(x) for x in moments)  # zero moments, zero counts: a fresh optimiser
+    assert tree_equal(s.key, plain.learner.state.key)  # the sampling stream is untouched by the reset
+
+    m = reset.learner.step(batches[3])
+    assert m["network_resets"] == 1 and not tree_equal(reset.learner.state.params, fresh)  # it learns again
+
+
+def test_a_skipped_update_after_a_reset_does_not_reset_again_and_chunks_reset_alike():
+    """A non-finite batch does not advance the update count, so the count that triggered a reset must not trigger
+    a second one; and ``step_many`` (the scanned chunk) resets at the same step as ``step`` one by one."""
+    cfg = SMALL.replace(reset_interval=2)
+    batches = [make_batch(BLIND, seed=s) for s in range(5)]
+    one = DMPOAgent(cfg, BLIND, ACTIONS, seed=3)
+    for b in batches:
+        one.learner.step(b)
+    many = DMPOAgent(cfg, BLIND, ACTIONS, seed=3)
+    metrics = many.learner.step_many(batches)
+    assert metrics["network_resets"] == 2 and many.learner.sgd_steps == 5
+    for a, b in zip(jax.tree.leaves(one.learner.state), jax.tree.leaves(many.learner.state)):
+        np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=2e-5, atol=1e-6)
+
+    learner = DMPOAgent(cfg, BLIND, ACTIONS, seed=3).learner
+    learner.step(batches[0])
+    learner.step(batches[1])  # the reset after step 2
+    after_reset = learner.state_dict()
+    m = learner.step(make_batch(BLIND, seed=9, reward=[np.nan] + [0.0] * 7))
+    assert m["update_applied"] == 0 and m["network_resets"] == 1 and learner.sgd_steps == 2
+    assert tree_equal(learner.state_dict()["params"], after_reset["params"])
+    assert tree_equal(learner.state_dict()["opt_state"], after_reset["opt_state"])
+
+
+@pytest.mark.parametrize("interval", [-1, 2.5, True])
+def test_reset_interval_must_be_a_count_of_steps(interval):
+    with pytest.raises(ConfigError, match="reset_interval"):
+        SMALL.replace(reset_interval=interval)

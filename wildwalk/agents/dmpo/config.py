@@ -78,6 +78,12 @@ class DMPOConfig:
     critic_layer_norm: bool = False  # LayerNorm in every critic layer (for update-to-data ratios well above 1)
     # The target critic's bootstrap and E-step scores use dropout too, as in DroQ (Hiraoka et al. 2022).
     critic_dropout: float = 0.0  # dropout rate in every critic layer while it learns (DroQ: 0.01 with LayerNorm)
+    # Periodic full resets (Nikishin et al. 2022 "The Primacy Bias in Deep RL"; D'Oro et al. 2023 SR-SAC; BRO):
+    # every this many applied learner steps, the networks, their targets, the duals and the optimiser moments are
+    # drawn afresh as at the start — replay is kept, so the new networks relearn from all data collected so far.
+    # Networks trained hard on the first few thousand transitions lose plasticity; at update-to-data ratios above
+    # 1 a reset is what lets the extra updates pay off. 0 = never.
+    reset_interval: int = 0  # applied learner steps between full network resets (0 = never)
     init_policy_std: float = 0.5  # the policy's standard deviation at initialisation (zero pre-activation)
     min_policy_std: float = 1e-6
     # Exploration noise of the acting policy, per episode: power spectrum ∝ 1/f^exponent. 0 is the paper's white
@@ -121,6 +127,8 @@ class DMPOConfig:
             value = getattr(self, name)
             if not value or not all(isinstance(v, int) and v > 0 for v in value):
                 raise ConfigError(name, value, "a non-empty tuple of positive integers")
+        if isinstance(self.reset_interval, bool) or not isinstance(self.reset_interval, int) or self.reset_interval < 0:
+            raise ConfigError("reset_interval", self.reset_interval, "an integer >= 0 (learner steps; 0 = never)")
         if isinstance(self.image_shift, bool) or not isinstance(self.image_shift, int) or self.image_shift < 0:
             raise ConfigError("image_shift", self.image_shift, "an integer >= 0 (pixels; 0 = no augmentation)")
         m = self.mirror_probability

@@ -15,6 +15,8 @@ One step, top to bottom (see ``dmpo_losses``):
   4. Adam with gradient-norm clipping per optimiser (policy, critic+encoder, duals); duals floored; hard target
      copies every ``target_policy_update_period`` / ``target_critic_update_period`` applied steps.
   5. A non-finite loss or gradient leaves every parameter and optimiser state as it was and counts a skip.
+  6. With ``reset_interval``: after every that many applied steps, networks, targets, duals and optimiser moments
+     are drawn afresh (``reset_networks``); the counters and the replay stay.
 
 Using o' for the policy step, as Acme's TF DMPO does, lets one set of target-policy samples and one target-critic
 evaluation serve both the critic bootstrap and the E-step.
@@ -85,6 +87,20 @@ def init_state(networks: DMPONetworks, config: DMPOConfig, key: jax.Array) -> Tr
     state = TrainState(params, copy, duals, opt_state, zero, zero, key)
     # Every leaf its own buffer: the jitted step donates the state, and a buffer may be donated only once.
     return jax.tree.map(lambda x: jnp.array(x, copy=True), state)
+
+
+def reset_networks(networks: DMPONetworks, config: DMPOConfig, state: TrainState, key: jax.Array) -> TrainState:
+    """``state`` with everything learned drawn afresh — parameters, targets (= the new parameters), duals and
+    optimiser moments, as ``init_state`` draws them from ``key`` — and its counters and random key kept, so the
+    update count, the skip count and the sampling stream go on as if nothing had happened. Pure."""
+    fresh = init_state(networks, config, key)
+    return fresh._replace(steps=state.steps, skipped=state.skipped, key=state.key)
+
+
+def reset_key(key: jax.Array, steps: jax.Array) -> jax.Array:
+    """The key a reset after ``steps`` applied updates draws its networks from: folded out of the step's key, so
+    turning resets on does not change the random stream of the updates between them."""
+    return jax.random.fold_in(key, steps)
 
 
 def dmpo_losses(
@@ -219,6 +235,11 @@ def sgd_step(networks: DMPONetworks, config: DMPOConfig, state: TrainState, batc
     updated = TrainState(params, target_params, duals, opt_state, steps, state.skipped, key)
     skipped = state._replace(skipped=state.skipped + 1, key=key)
     new_state = pick(finite, updated, skipped)
+    if config.reset_interval > 0:  # only an applied update can complete an interval: a skip never resets twice
+        due = finite & (new_state.steps % config.reset_interval == 0)
+        new_state = jax.lax.cond(due, lambda s: reset_networks(networks, config, s, reset_key(key, s.steps)),
+                                 lambda s: s, new_state)
+        metrics["network_resets"] = new_state.steps // config.reset_interval
 
     metrics.update(
         grad_norm_policy=optax.tree.norm(g_params["policy"]),
@@ -241,7 +262,7 @@ def sgd_steps(networks: DMPONetworks, config: DMPOConfig, state: TrainState, bat
 
 def chunk_metrics(metrics: dict) -> dict:
     """Per-step metrics stacked on a leading axis -> one value each: the mean, but the last value of a counter."""
-    last = {"skipped_updates"}
+    last = {"skipped_updates", "network_resets"}
     return {k: (v[-1] if k in last else jnp.mean(v.astype(jnp.float32))) for k, v in metrics.items()}
 
 
