@@ -73,9 +73,48 @@ def learner_sgd_per_s(kind: str, batch_size: int = 32, seconds: float = 10.0, co
     if not rates:
         rates.append(steps / (time.perf_counter() - start))
     cpu_ms = (time.process_time() - cpu_start) / steps * 1e3
+    flops = step_flops(agent, chunks[0][0])
     return {"kind": kind, "batch_size": batch_size, "sgd_per_s": float(np.median(rates)), "steps": steps,
             "compile_s": compile_s, "cpu_ms_per_step": cpu_ms, "cpus": os.cpu_count(),
+            "gflop_per_step": flops / 1e9, "gflop_per_cpu_s": flops / cpu_ms / 1e6,
             "load_average": max(load_before, os.getloadavg()[0])}
+
+
+def step_flops(agent: DMPOAgent, batch: Batch) -> float:
+    """Floating-point operations of one compiled learner step, as XLA's cost analysis counts them. With the rate it
+    says how close the learner is to what the CPU can do at all (``matmul_gflop_per_s``): far below it, the time
+    goes to overheads worth cutting; near it, only fewer FLOPs (smaller networks, fewer samples) or another
+    machine make the learner faster."""
+    import functools
+
+    import jax
+
+    from wildwalk.agents.dmpo.learner import _as_jax_batch, sgd_step
+
+    learner = agent.learner
+    step = jax.jit(functools.partial(sgd_step, learner.networks, learner.config))
+    cost = step.lower(learner.state, _as_jax_batch(batch)).compile().cost_analysis()
+    cost = cost[0] if isinstance(cost, list) else cost  # a list of one dict in older JAX versions
+    return float(cost.get("flops", float("nan")))
+
+
+def matmul_gflop_per_s(rows: int = 640, width: int = 256, seconds: float = 2.0) -> float:
+    """GFLOP per CPU-second of one jitted (rows x width) @ (width x width) float32 product — the critic's largest
+    layer on the E-step's 20 samples x batch 32: about the best rate a learner step made of such layers can reach
+    on this machine (per CPU-second, so the figure means the same under load)."""
+    import jax
+    import jax.numpy as jnp
+
+    a, b = jnp.ones((rows, width), jnp.float32), jnp.ones((width, width), jnp.float32)
+    product = jax.jit(lambda a, b: a @ b)
+    jax.block_until_ready(product(a, b))
+    calls, start, cpu_start = 0, time.perf_counter(), time.process_time()
+    while time.perf_counter() - start < seconds:
+        for _ in range(50):
+            out = product(a, b)
+        jax.block_until_ready(out)
+        calls += 50
+    return 2.0 * rows * width * width * calls / (time.process_time() - cpu_start) / 1e9
 
 
 def vision_step_breakdown_ms(batch_size: int = 32, reps: int = 20, config: DMPOConfig | None = None) -> dict:
@@ -163,6 +202,10 @@ def run_all(seconds: float = 10.0) -> dict:
         "learner_sgd_per_s_blind_preset_1_per_call": preset_one["sgd_per_s"],
         "learner_sgd_per_s_blind_preset": preset_chunked["sgd_per_s"],
         "learner_steps_per_call": preset.steps_per_call,
+        # How far the preset's learner is from compute-bound: its FLOPs per step at its CPU rate vs a plain matmul's.
+        "learner_gflop_per_step_blind_preset": preset_chunked["gflop_per_step"],
+        "learner_gflop_per_cpu_s_blind_preset": preset_chunked["gflop_per_cpu_s"],
+        "cpu_matmul_gflop_per_s": matmul_gflop_per_s(),
         "learner_sgd_per_s_blind": blind["sgd_per_s"],
         "learner_sgd_per_s_vision": vision["sgd_per_s"],
         "learner_cpu_ms_per_step_blind": blind["cpu_ms_per_step"],
