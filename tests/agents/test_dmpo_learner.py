@@ -197,17 +197,23 @@ def test_rejects_unnormalised_actions_and_bad_config():
 def test_several_steps_in_one_call_are_the_same_updates_as_one_by_one():
     """``step_many`` (a lax.scan over stacked batches) must be exactly the learner of ``step`` in a loop: same
     parameters, targets, duals, optimiser state and counters afterwards (target copies fall inside the chunk)."""
-    cfg = SMALL.replace(target_policy_update_period=2, target_critic_update_period=3)
-    batches = [make_batch(BLIND, seed=s) for s in range(5)]
+    metrics = step_one_by_one_and_chunked(SMALL.replace(target_policy_update_period=2, target_critic_update_period=3))
+    assert np.isfinite(metrics["critic_loss"]) and metrics["skipped_updates"] == 0
+
+
+def step_one_by_one_and_chunked(cfg: DMPOConfig, steps: int = 5) -> dict:
+    """Two learners of one seed take the same batches, one ``step`` at a time and in one ``step_many``; asserts that
+    they end in the same state and returns the chunk's metrics."""
+    batches = [make_batch(BLIND, seed=s) for s in range(steps)]
     one = DMPOAgent(cfg, BLIND, ACTIONS, seed=3)
     for b in batches:
         one.learner.step(b)
     many = DMPOAgent(cfg, BLIND, ACTIONS, seed=3)
     metrics = many.learner.step_many(batches)
-    assert many.learner.sgd_steps == one.learner.sgd_steps == 5
+    assert many.learner.sgd_steps == one.learner.sgd_steps == steps
     for a, b in zip(jax.tree.leaves(one.learner.state), jax.tree.leaves(many.learner.state)):
         np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=2e-5, atol=1e-6)
-    assert np.isfinite(metrics["critic_loss"]) and metrics["skipped_updates"] == 0
+    return metrics
 
 
 def test_an_image_learner_on_cpu_steps_its_chunks_one_call_at_a_time_with_the_scans_results():
@@ -331,19 +337,11 @@ def test_a_skipped_update_after_a_reset_does_not_reset_again_and_chunks_reset_al
     """A non-finite batch does not advance the update count, so the count that triggered a reset must not trigger
     a second one; and ``step_many`` (the scanned chunk) resets at the same step as ``step`` one by one."""
     cfg = SMALL.replace(reset_interval=2)
-    batches = [make_batch(BLIND, seed=s) for s in range(5)]
-    one = DMPOAgent(cfg, BLIND, ACTIONS, seed=3)
-    for b in batches:
-        one.learner.step(b)
-    many = DMPOAgent(cfg, BLIND, ACTIONS, seed=3)
-    metrics = many.learner.step_many(batches)
-    assert metrics["network_resets"] == 2 and many.learner.sgd_steps == 5
-    for a, b in zip(jax.tree.leaves(one.learner.state), jax.tree.leaves(many.learner.state)):
-        np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=2e-5, atol=1e-6)
+    assert step_one_by_one_and_chunked(cfg)["network_resets"] == 2
 
     learner = DMPOAgent(cfg, BLIND, ACTIONS, seed=3).learner
-    learner.step(batches[0])
-    learner.step(batches[1])  # the reset after step 2
+    learner.step(make_batch(BLIND, seed=0))
+    learner.step(make_batch(BLIND, seed=1))  # the reset after step 2
     after_reset = learner.state_dict()
     m = learner.step(make_batch(BLIND, seed=9, reward=[np.nan] + [0.0] * 7))
     assert m["update_applied"] == 0 and m["network_resets"] == 1 and learner.sgd_steps == 2
