@@ -44,7 +44,7 @@ def random_batch(space: gymnasium.spaces.Dict, batch_size: int, rng: np.random.G
 
 
 def learner_sgd_per_s(kind: str, batch_size: int = 32, seconds: float = 10.0, config: DMPOConfig | None = None,
-                      min_steps: int = 5) -> dict:
+                      min_steps: int = 5, count_flops: bool = False) -> dict:
     """Median SGD steps/s over 1-second windows after compilation (and 2 warm-up calls).
 
     Also reports the process CPU time per step and the load average: on a shared machine the wall-clock rate
@@ -73,11 +73,13 @@ def learner_sgd_per_s(kind: str, batch_size: int = 32, seconds: float = 10.0, co
     if not rates:
         rates.append(steps / (time.perf_counter() - start))
     cpu_ms = (time.process_time() - cpu_start) / steps * 1e3
-    flops = step_flops(agent, chunks[0][0])
-    return {"kind": kind, "batch_size": batch_size, "sgd_per_s": float(np.median(rates)), "steps": steps,
-            "compile_s": compile_s, "cpu_ms_per_step": cpu_ms, "cpus": os.cpu_count(),
-            "gflop_per_step": flops / 1e9, "gflop_per_cpu_s": flops / cpu_ms / 1e6,
-            "load_average": max(load_before, os.getloadavg()[0])}
+    out = {"kind": kind, "batch_size": batch_size, "sgd_per_s": float(np.median(rates)), "steps": steps,
+           "compile_s": compile_s, "cpu_ms_per_step": cpu_ms, "cpus": os.cpu_count(),
+           "load_average": max(load_before, os.getloadavg()[0])}
+    if count_flops:  # on request: counting compiles the step once more (a minute for a vision learner on CPU)
+        flops = step_flops(agent, chunks[0][0])
+        out.update(gflop_per_step=flops / 1e9, gflop_per_cpu_s=flops / cpu_ms / 1e6)
+    return out
 
 
 def step_flops(agent: DMPOAgent, batch: Batch) -> float:
@@ -85,14 +87,10 @@ def step_flops(agent: DMPOAgent, batch: Batch) -> float:
     says how close the learner is to what the CPU can do at all (``matmul_gflop_per_s``): far below it, the time
     goes to overheads worth cutting; near it, only fewer FLOPs (smaller networks, fewer samples) or another
     machine make the learner faster."""
-    import functools
-
-    import jax
-
-    from wildwalk.agents.dmpo.learner import _as_jax_batch, sgd_step
+    from wildwalk.agents.dmpo.learner import _as_jax_batch, jitted_sgd_step
 
     learner = agent.learner
-    step = jax.jit(functools.partial(sgd_step, learner.networks, learner.config))
+    step = jitted_sgd_step(learner.networks, learner.config)  # the learner's own jitted step (lowering runs nothing)
     cost = step.lower(learner.state, _as_jax_batch(batch)).compile().cost_analysis()
     cost = cost[0] if isinstance(cost, list) else cost  # a list of one dict in older JAX versions
     return float(cost.get("flops", float("nan")))
@@ -197,7 +195,7 @@ def run_all(seconds: float = 10.0) -> dict:
     # steps_per_call existed) and in its chunks: the gain measured in the same run.
     preset = DMPOConfig(policy_hidden=(256, 256), critic_hidden=(256, 256), critic_layer_norm=True)
     preset_one = learner_sgd_per_s("blind", batch, seconds, preset.replace(steps_per_call=1))
-    preset_chunked = learner_sgd_per_s("blind", batch, seconds, preset)
+    preset_chunked = learner_sgd_per_s("blind", batch, seconds, preset, count_flops=True)
     return {
         "learner_sgd_per_s_blind_preset_1_per_call": preset_one["sgd_per_s"],
         "learner_sgd_per_s_blind_preset": preset_chunked["sgd_per_s"],

@@ -82,7 +82,7 @@ class DMPOConfig:
     # every this many applied learner steps, the networks, their targets, the duals and the optimiser moments are
     # drawn afresh as at the start — replay is kept, so the new networks relearn from all data collected so far.
     # Networks trained hard on the first few thousand transitions lose plasticity; at update-to-data ratios above
-    # 1 a reset is what lets the extra updates pay off. 0 = never.
+    # 1 the literature found resets let the extra updates pay off. 0 = never.
     reset_interval: int = 0  # applied learner steps between full network resets (0 = never)
     init_policy_std: float = 0.5  # the policy's standard deviation at initialisation (zero pre-activation)
     min_policy_std: float = 1e-6
