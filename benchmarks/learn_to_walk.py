@@ -126,6 +126,15 @@ def evaluations(rows: list[dict], max_episode_steps: int) -> list[dict]:
     return out
 
 
+def training_falls(rows: list[dict], up_to_env_steps: int | None = None) -> int:
+    """Training episodes (evaluations excluded) that ended in a fall, logged at or before ``up_to_env_steps``: what
+    a run costs a real robot, each one a fall on its armour and a scripted get-up."""
+    return sum(1 for r in rows
+               if r.get("eval") is False and "episode_length" in r
+               and (bool(r.get("fell")) or bool(r.get("terminated")))
+               and (up_to_env_steps is None or int(r["env_steps"]) <= up_to_env_steps))
+
+
 def milestones(evals: list[dict], max_falls_per_min: float) -> dict:
     """The first evaluation that meets each criterion (None: not yet)."""
     tests = {"upright": lambda e: e["whole_episodes"]}
@@ -144,6 +153,12 @@ def milestones(evals: list[dict], max_falls_per_min: float) -> dict:
             "episode_length_mean": hit["episode_length_mean"],
         }
     return out
+
+
+def with_training_falls(points: dict, rows: list[dict]) -> dict:
+    """``points`` (name -> a dict with ``env_steps``, or None) with each one's training falls up to it added."""
+    return {k: None if v is None else {**v, "training_falls": training_falls(rows, v["env_steps"])}
+            for k, v in points.items()}
 
 
 def training_curve(rows: list[dict], bucket: int) -> list[dict]:
@@ -199,7 +214,8 @@ def analyse(run_dir: Path, max_falls_per_min: float, bucket: int) -> dict:
             **{k: f"true forward speed >= {v} m/s with <= {max_falls_per_min} falls/min"
                for k, v in THRESHOLDS.items()},
         },
-        "milestones": milestones(evals, max_falls_per_min),
+        "milestones": with_training_falls(milestones(evals, max_falls_per_min), rows),
+        "training_falls": training_falls(rows),
         "run_experiment_hours": (max(exp) / 3600.0) if exp else 0.0,
         "throughput": throughput(rows),
         "evaluations": evals,
@@ -489,6 +505,7 @@ def seeds_summary(per_seed: dict[int, dict]) -> dict:
         out[name] = {
             "env_steps_per_seed": steps,
             "run_experiment_hours_per_seed": hours,
+            "training_falls_per_seed": {s: milestone(r).get("training_falls") for s, r in per_seed.items()},
             "seeds_reached": len(reached),
             "seeds": n,
             "median_env_steps": median,
@@ -557,8 +574,9 @@ def evaluate_checkpoints(run_dir: Path, episodes: int, seed: int, max_falls_per_
                                                 hit["forward_speed_mean"], "falls_per_min": hit["falls_per_min"]}
     best = best_checkpoint(rows, max_falls_per_min)
     steady = None if best is None else {k: best[k] for k in ("env_steps", "forward_speed_mean", "falls_per_min")}
+    marked = with_training_falls({**first, "best_steady": steady}, read_rows(run_dir))
     return {"episodes": episodes, "seed": seed, "every_env_steps": every or None, "checkpoints": rows,
-            "milestones": first, "best_steady": steady}
+            "milestones": {k: marked[k] for k in first}, "best_steady": marked["best_steady"]}
 
 
 def best_steady_summary(per_seed: dict[int, dict], target: float = THRESHOLDS["walk_0.25"]) -> dict | None:
@@ -579,6 +597,7 @@ def best_steady_summary(per_seed: dict[int, dict], target: float = THRESHOLDS["w
     return {"target_speed": target, "speed_per_seed": speed,
             "env_steps_per_seed": {s: None if b is None else b["env_steps"] for s, b in best.items()},
             "falls_per_min_per_seed": {s: None if b is None else b["falls_per_min"] for s, b in best.items()},
+            "training_falls_per_seed": {s: None if b is None else b.get("training_falls") for s, b in best.items()},
             "median_speed": statistics.median(speed.values()), "worst_speed": worst,
             "seeds_at_target": sum(v >= target for v in speed.values()),
             "short_by_best_seed": factor(max(speed.values())), "short_by_worst_seed": factor(worst)}
@@ -587,13 +606,15 @@ def best_steady_summary(per_seed: dict[int, dict], target: float = THRESHOLDS["w
 def checkpoint_table(per_seed: dict[int, dict], every: int, label: str = "", max_falls_per_min: float = 1.0) -> str:
     """The 10-episode checkpoint evaluations as a Markdown table for docs/learning.md: a row per seed, a column per
     ``every`` env steps (the first evaluated checkpoint in [k·every, (k+1)·every), as speed/falls per minute), the
-    mean over those, and the best steady one (fastest at ≤ the milestone's falls per minute, with its env steps)."""
+    mean over those, the best steady one (fastest at ≤ the milestone's falls per minute, with its env steps) and the
+    training falls the run took to get there (a real robot's cost; "?" where the result does not say)."""
     every = every or 10_000
     rows = {s: (r.get("checkpoint_evals") or {}).get("checkpoints") or [] for s, r in sorted(per_seed.items())}
     last = max((c["env_steps"] or 0 for cs in rows.values() for c in cs), default=0)
     marks = list(range(every, last + 1, every))
-    lines = ["| run | " + " | ".join(f"{m // 1000}k" for m in marks) + f" | mean | best at ≤ {max_falls_per_min:g} fall/min |",
-             "|---" * (len(marks) + 3) + "|"]
+    lines = ["| run | " + " | ".join(f"{m // 1000}k" for m in marks) + f" | mean | best at ≤ {max_falls_per_min:g} fall/min "
+             "| training falls to it / in all |",
+             "|---" * (len(marks) + 4) + "|"]
     for seed, cs in rows.items():
         picked = []
         cells = []
@@ -606,8 +627,15 @@ def checkpoint_table(per_seed: dict[int, dict], every: int, label: str = "", max
                 f"{sum(c['falls_per_min'] or 0 for c in picked) / len(picked):.2f}")
         b = per_seed[seed]["checkpoint_evals"].get("best_steady") if per_seed[seed].get("checkpoint_evals") else None
         best = "—" if b is None else f"{b['forward_speed_mean']:.3f} ({b['env_steps'] // 1000}k)"
-        lines.append(f"| seed {seed}{', ' + label if label else ''} | " + " | ".join(cells) + f" | {mean} | {best} |")
+        total = per_seed[seed].get("training_falls")
+        falls = ("—" if b is None else _count(b.get("training_falls"))) + " / " + _count(total)
+        lines.append(f"| seed {seed}{', ' + label if label else ''} | " + " | ".join(cells)
+                     + f" | {mean} | {best} | {falls} |")
     return "\n".join(lines) + "\n"
+
+
+def _count(n: int | None) -> str:
+    return "?" if n is None else f"{n:,}"
 
 
 def run_seed(result: dict) -> int:
@@ -699,6 +727,7 @@ def main(argv: list[str] | None = None) -> int:
                      "command": command,
                      "per_seed": {s: {"milestones": r["milestones"], "final_eval": r.get("final_eval"),
                                       "checkpoint_evals": r.get("checkpoint_evals"),
+                                      "training_falls": r.get("training_falls"),
                                       "run_dir": r["run_dir"]} for s, r in per_seed.items()}}
         prefix.parent.mkdir(parents=True, exist_ok=True)
         prefix.with_suffix(".json").write_text(json.dumps(aggregate, indent=2, sort_keys=True, default=str) + "\n")

@@ -164,9 +164,53 @@ def test_best_steady_checkpoints_say_by_how_much_each_seed_misses_the_target(ltw
 def test_checkpoint_table_has_a_column_per_grid_step_and_the_best_steady_checkpoint(ltw):
     per_seed = {0: _evaluated((10_050, 0.30, 12.0), (20_100, 0.125, 0.8), (40_000, 0.05, 0.0)),
                 2: _evaluated((10_020, 0.40, 30.0))}
+    per_seed[0]["training_falls"] = 1234
+    per_seed[0]["checkpoint_evals"]["best_steady"]["training_falls"] = 456
     lines = ltw.checkpoint_table(per_seed, 10_000, label="mean bootstrap").splitlines()
-    assert lines[0] == "| run | 10k | 20k | 30k | 40k | mean | best at ≤ 1 fall/min |"
+    assert lines[0] == ("| run | 10k | 20k | 30k | 40k | mean | best at ≤ 1 fall/min "
+                        "| training falls to it / in all |")
+    assert lines[1].count("|---") == 8
     assert lines[2] == ("| seed 0, mean bootstrap | 0.300/12.00 | 0.125/0.80 |  | 0.050/0.00 | 0.158/4.27 "
-                        "| 0.125 (20k) |")
-    assert lines[3] == "| seed 2, mean bootstrap | 0.400/30.00 |  |  |  | 0.400/30.00 | — |"
+                        "| 0.125 (20k) | 456 / 1,234 |")
+    assert lines[3] == "| seed 2, mean bootstrap | 0.400/30.00 |  |  |  | 0.400/30.00 | — | — / ? |"
     assert len(lines) == 4
+
+
+def _training_episode(steps, fell=False, terminated=False, eval_=False):
+    return {"actor": 0, "experiment_time": steps / 20.0, "episode_length": 100, "env_steps": steps, "eval": eval_,
+            "fell": fell, "terminated": terminated, "forward_speed_mean": 0.1}
+
+
+def test_training_falls_count_falls_and_terminations_of_training_episodes_up_to_a_point(ltw):
+    """A real robot's cost: every training episode that ended in a fall (the true-pose flag or the IMU's
+    termination), never an evaluation episode's, and only those logged by the point asked."""
+    rows = [_training_episode(100, fell=True), _training_episode(200), _training_episode(300, terminated=True),
+            _training_episode(300, fell=True, eval_=True),  # the held-out evaluation robot's fall: not training
+            {"learner": True, "env_steps": 350, "sgd_steps": 350},  # a learner row: no episode
+            _training_episode(400, fell=True, terminated=True)]  # one fall, however many flags say so
+    assert ltw.training_falls(rows) == 3
+    assert ltw.training_falls(rows, 300) == 2 and ltw.training_falls(rows, 99) == 0
+    marked = ltw.with_training_falls({"walk_0.1": {"env_steps": 300, "forward_speed_mean": 0.1}, "walk_0.25": None},
+                                     rows)
+    assert marked == {"walk_0.1": {"env_steps": 300, "forward_speed_mean": 0.1, "training_falls": 2},
+                      "walk_0.25": None}
+
+
+def test_a_runs_report_and_the_seed_summary_carry_the_falls_to_each_milestone(ltw, tmp_path):
+    """From a real metrics file on disk: the analysis counts the falls before the first evaluation that walks,
+    and the seed summary reports them per seed next to the env steps."""
+    rows = [_training_episode(1000 * k, fell=k % 2 == 0) for k in range(1, 9)]  # falls at 2k, 4k, 6k, 8k
+    for steps, speed in ((3000, 0.02), (5000, 0.15), (9000, 0.30)):
+        rows += [{**_training_episode(steps, eval_=True), "actor": "eval", "episode_length": 1000,
+                  "forward_speed_mean": speed} for _ in range(2)]
+    run = tmp_path / "seed-0"
+    run.mkdir()
+    (run / "metrics.jsonl").write_text("".join(json.dumps(r) + "\n" for r in rows))
+    result = ltw.analyse(run, max_falls_per_min=1.0, bucket=10_000)
+    assert result["training_falls"] == 4
+    assert result["milestones"]["walk_0.1"]["env_steps"] == 5000
+    assert result["milestones"]["walk_0.1"]["training_falls"] == 2  # the falls at 2k and 4k
+    assert result["milestones"]["walk_0.25"]["training_falls"] == 4
+    summary = ltw.seeds_summary({0: result, 1: {"milestones": {"upright": None, "walk_0.1": None,
+                                                                 "walk_0.25": None}}})
+    assert summary["walk_0.1"]["training_falls_per_seed"] == {0: 2, 1: None}
