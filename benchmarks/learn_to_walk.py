@@ -88,6 +88,13 @@ def cumulative_experiment_time(rows: list[dict]) -> list[float | None]:
     return out
 
 
+def is_fall(episode: dict) -> bool:
+    """A fall: the episode was terminated (the robot's own IMU estimate passed 60°) or ended with the true torso past
+    60°. The true-pose flag alone misses ~6% of terminations (the IMU estimate crosses 60° a step before the true
+    tilt does), so both count."""
+    return bool(episode.get("fell")) or bool(episode.get("terminated"))
+
+
 def evaluations(rows: list[dict], max_episode_steps: int) -> list[dict]:
     """Periodic evaluation rows grouped by the env-step count they were taken at, summarised."""
     exp = cumulative_experiment_time(rows)
@@ -103,10 +110,7 @@ def evaluations(rows: list[dict], max_episode_steps: int) -> list[dict]:
         lengths = [int(r["episode_length"]) for r in eps]
         total = sum(lengths)
         speed = (sum(r.get("forward_speed_mean", 0.0) * n for r, n in zip(eps, lengths)) / total) if total else 0.0
-        # A fall: the episode was terminated (the robot's own IMU estimate passed 60°) or ended with the true torso
-        # past 60°. The true-pose flag alone misses ~6% of terminations (the IMU estimate crosses 60° a step
-        # before the true tilt does), so both count.
-        falls = sum(bool(r.get("fell")) or bool(r.get("terminated")) for r in eps)
+        falls = sum(map(is_fall, eps))
         minutes = total * CONTROL_DT / 60.0
         times = [t for _, t in groups[steps] if t is not None]
         out.append({
@@ -131,7 +135,7 @@ def training_falls(rows: list[dict], up_to_env_steps: int | None = None) -> int:
     a run costs a real robot, each one a fall on its armour and a scripted get-up."""
     return sum(1 for r in rows
                if r.get("eval") is False and "episode_length" in r
-               and (bool(r.get("fell")) or bool(r.get("terminated")))
+               and is_fall(r)
                and (up_to_env_steps is None or int(r["env_steps"]) <= up_to_env_steps))
 
 
@@ -155,10 +159,14 @@ def milestones(evals: list[dict], max_falls_per_min: float) -> dict:
     return out
 
 
+def with_falls_to(point: dict | None, rows: list[dict]) -> dict | None:
+    """``point`` (a dict with ``env_steps``, or None) with the training falls up to it added."""
+    return None if point is None else {**point, "training_falls": training_falls(rows, point["env_steps"])}
+
+
 def with_training_falls(points: dict, rows: list[dict]) -> dict:
-    """``points`` (name -> a dict with ``env_steps``, or None) with each one's training falls up to it added."""
-    return {k: None if v is None else {**v, "training_falls": training_falls(rows, v["env_steps"])}
-            for k, v in points.items()}
+    """``points`` (name -> a point or None), each with :func:`with_falls_to`."""
+    return {k: with_falls_to(v, rows) for k, v in points.items()}
 
 
 def training_curve(rows: list[dict], bucket: int) -> list[dict]:
@@ -176,7 +184,7 @@ def training_curve(rows: list[dict], bucket: int) -> list[dict]:
             "episodes": len(eps),
             "episode_length_mean": n / len(eps),
             "forward_speed_mean": sum(r.get("forward_speed_mean", 0.0) * r["episode_length"] for r in eps) / n,
-            "falls_per_min": (sum(bool(r.get("fell")) or bool(r.get("terminated")) for r in eps)
+            "falls_per_min": (sum(map(is_fall, eps))
                               / (n * CONTROL_DT / 60.0)),
             "per_step_reward": sum(r.get("per_step_reward", 0.0) * r["episode_length"] for r in eps) / n,
         })
@@ -574,9 +582,9 @@ def evaluate_checkpoints(run_dir: Path, episodes: int, seed: int, max_falls_per_
                                                 hit["forward_speed_mean"], "falls_per_min": hit["falls_per_min"]}
     best = best_checkpoint(rows, max_falls_per_min)
     steady = None if best is None else {k: best[k] for k in ("env_steps", "forward_speed_mean", "falls_per_min")}
-    marked = with_training_falls({**first, "best_steady": steady}, read_rows(run_dir))
+    training = read_rows(run_dir)
     return {"episodes": episodes, "seed": seed, "every_env_steps": every or None, "checkpoints": rows,
-            "milestones": {k: marked[k] for k in first}, "best_steady": marked["best_steady"]}
+            "milestones": with_training_falls(first, training), "best_steady": with_falls_to(steady, training)}
 
 
 def best_steady_summary(per_seed: dict[int, dict], target: float = THRESHOLDS["walk_0.25"]) -> dict | None:
