@@ -59,13 +59,14 @@ def test_per_robot_curves_show_downtime_as_gaps(tiny_run, tmp_path):
     kept = [{**r, "time": r["time"] + hour} if r["actor"] == second and r["time"] > start else r for r in rows]
     robots = per_robot(kept)
     assert len(robots[second]["time"]) >= 2
-    assert np.array_equal(robots[first]["down"], base[first]["down"])
     assert robots[second]["down"][1]  # the hour away shows before its second episode, by the default threshold
-    # Elsewhere the repaired robot's episodes are judged as before, against the threshold its own intervals now give
-    # (with few episodes, the hour can move the typical interval, and under load a slow first JIT compile or a
-    # long episode may already look like a pause, with or without it).
-    gap = downtime_gap(robots[second]["time"])
-    expected = per_robot(rows, gap)[second]["down"].copy()
+    # Elsewhere both robots' episodes are judged as before, against the threshold the run's intervals now give
+    # (the hour can move the typical interval a little, and under load a slow first JIT compile or a long episode
+    # may already look like a pause, with or without it).
+    gap = downtime_gap([r["time"] for r in robots.values()])
+    before = per_robot(rows, gap)
+    assert np.array_equal(robots[first]["down"], before[first]["down"])
+    expected = before[second]["down"].copy()
     expected[1] = True
     assert np.array_equal(robots[second]["down"], expected)
     # uptime comes from the robot's own experiment clock, which did not run while it was down ...
@@ -81,6 +82,16 @@ def test_per_robot_curves_show_downtime_as_gaps(tiny_run, tmp_path):
     (tmp_path / "repaired" / "metrics.jsonl").write_text("".join(json.dumps(r) + "\n" for r in kept))
     _png(distributed_rewards(tmp_path / "repaired", tmp_path / "fig5_left.png", sim_run=tiny_run))
     _png(uptime_rewards(tmp_path / "repaired", tmp_path / "fig5_right.png", single_run=tiny_run))
+
+
+def test_a_robot_with_two_episodes_an_hour_apart_was_down():
+    # one interval alone cannot tell a robot's typical one: the run's other robots do
+    rows = [{"actor": 0, "time": 5.0 * i, "env_steps": 100 * i, "episode_return": 1.0} for i in range(10)]
+    rows += [{"actor": 1, "time": t, "env_steps": 0, "episode_return": 1.0} for t in (3.0, 3603.0)]
+    robots = per_robot(rows)
+    assert robots[1]["down"].tolist() == [False, True] and not robots[0]["down"].any()
+    assert downtime_gap([robots[0]["time"], robots[1]["time"]]) == 50.0  # ten typical 5 s intervals
+    assert not per_robot(rows, gap_s=7200.0)[1]["down"].any()  # an explicit threshold wins
 
 
 def test_learner_figure_draws_each_run_and_the_exact_sgd_ratio(tiny_run, tmp_path):

@@ -138,13 +138,15 @@ def _training_rows(run_dir: Path) -> list[dict]:
                    and r.get("time") is not None), key=lambda r: r["time"])
 
 
-def downtime_gap(times: np.ndarray, gap_s: float | None = None) -> float:
+def downtime_gap(times: list[np.ndarray], gap_s: float | None = None) -> float:
     """Seconds between two episodes of one robot beyond which it counts as down: ``gap_s``, or ten typical
-    episode intervals (at least 30 s). Typical is the lower median: with an even number of intervals the mean of
-    the middle two would let one long downtime among few episodes raise the bar above itself."""
+    episode intervals (at least 30 s). Typical is the lower median of every robot's intervals together: the robots
+    of one run do one task at one control rate, while one robot alone may have too few episodes to tell (with two,
+    its only interval is the downtime itself). The lower median, because with an even number of intervals the mean
+    of the middle two would let one long downtime among few episodes raise the bar above itself."""
     if gap_s is not None:
         return float(gap_s)
-    d = np.diff(times)
+    d = np.concatenate([np.diff(t) for t in times]) if times else np.zeros(0)
     return max(30.0, 10.0 * float(np.percentile(d, 50, method="lower"))) if len(d) else 30.0
 
 
@@ -169,10 +171,13 @@ def per_robot(rows: list[dict], gap_s: float | None = None) -> dict[Any, dict[st
     """Per actor: env steps, time, return, ``down`` (True where a downtime gap in ``time`` precedes the episode)
     and its own :func:`robot_uptime` (s)."""
     out = {}
-    for actor in sorted({r.get("actor") for r in rows}, key=str):
-        mine = [r for r in rows if r.get("actor") == actor]
-        t = np.array([r["time"] for r in mine], float)
-        down = np.diff(t, prepend=t[0]) > downtime_gap(t, gap_s)
+    actors = sorted({r.get("actor") for r in rows}, key=str)
+    mine_of = {a: [r for r in rows if r.get("actor") == a] for a in actors}
+    times = {a: np.array([r["time"] for r in mine], float) for a, mine in mine_of.items()}
+    gap = downtime_gap(list(times.values()), gap_s)
+    for actor, mine in mine_of.items():
+        t = times[actor]
+        down = np.diff(t, prepend=t[0]) > gap
         out[actor] = {"env_steps": np.array([r["env_steps"] for r in mine], float), "time": t,
                       "return": np.array([r["episode_return"] for r in mine], float),
                       "uptime": robot_uptime(mine, down), "down": down}
