@@ -19,7 +19,7 @@ from typing import Any, Callable
 
 import gymnasium
 
-from wildwalk.config import RunConfig, court_stages
+from wildwalk.config import RunConfig, action_reach_stages, court_stages
 from wildwalk.envs import OP3_COURT, make_gym_env
 from wildwalk.errors import WildwalkError
 from wildwalk.exploration import Exploration
@@ -195,7 +195,13 @@ def load_policy(run_dir: str | Path, config: RunConfig, env: gymnasium.Env, chec
     damaged file, or parameters that do not fit this config's networks is a clear :class:`WildwalkError`."""
     from wildwalk.training.policy_file import read_latest_policy, restore_like
 
+    from wildwalk.training.action_reach import limit_reach
+
     networks = build_networks(config, env)
     found = read_latest_policy(Path(run_dir), checkpoint)
     params = restore_like(acting_reference(networks), found.params, found.path)
-    return build_policy(config, env, found.version, params, networks), found.counters, found.path
+    policy = build_policy(config, env, found.version, params, networks)
+    # with the action reach its actors had then (train.action_reach_ramp): the policy as it was run
+    env_steps = int(found.counters.get("env_steps", 0))
+    policy = limit_reach(policy, action_reach_stages(config.train.action_reach_ramp), lambda: env_steps)
+    return policy, found.counters, found.path

@@ -103,6 +103,9 @@ class TrainConfig:
     # A fall costing less early in training than task.fall_penalty: the learner's batches charge each fall in the
     # replay (old ones too) the stage's penalty instead, exactly; the env and the episode files keep task.fall_penalty.
     fall_penalty_ramp: tuple[str, ...] = ()  # PENALTY@STEPS,...: falls cost PENALTY until STEPS env steps
+    # An action range that grows (inline runner; wildwalk.training.action_reach): the policy's actions clipped to
+    # +-REACH of the action space (a fraction of each joint's range about walk-ready) until STEPS env steps.
+    action_reach_ramp: tuple[str, ...] = ()  # REACH@STEPS,...: REACH in (0, 1], then the whole range
     # Inline runner, simulation (wildwalk.training.lockstep): slower (collection and learning no longer overlap), but
     # two runs of one config and seed compute the same run, so that one seed can compare two settings.
     lockstep: bool = False  # true: rounds of one episode per actor, then the learner's steps: a seed is one run
@@ -131,6 +134,7 @@ class TrainConfig:
             raise ConfigError("lockstep", self.lockstep, "true | false")
         court_stages(self.court_curriculum)  # a ConfigError naming the bad stage
         fall_penalty_stages(self.fall_penalty_ramp)
+        action_reach_stages(self.action_reach_ramp)
 
 
 def schedule_stages(name: str, stages: tuple[str, ...], values: str, ok: Any,
@@ -163,6 +167,11 @@ def court_stages(curriculum: tuple[str, ...]) -> tuple[tuple[float, int], ...]:
 def fall_penalty_stages(ramp: tuple[str, ...]) -> tuple[tuple[float, int], ...]:
     """``train.fall_penalty_ramp`` as (penalty, until_env_steps) pairs."""
     return schedule_stages("fall_penalty_ramp", ramp, ">= 0", lambda v: v >= 0, "20@60000,50@90000")
+
+
+def action_reach_stages(ramp: tuple[str, ...]) -> tuple[tuple[float, int], ...]:
+    """``train.action_reach_ramp`` as (reach, until_env_steps) pairs."""
+    return schedule_stages("action_reach_ramp", ramp, "in (0, 1]", lambda v: 0 < v <= 1, "0.5@40000,0.75@80000")
 
 
 def scheduled(stages: tuple[tuple[float, int], ...], env_steps: int, final: float) -> float:

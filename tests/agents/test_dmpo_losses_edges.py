@@ -50,6 +50,9 @@ def test_the_action_penalty_is_per_sampled_action_in_the_learners_layout():
     cost = np.asarray(L.action_penalty_cost(jnp.asarray(actions)))
     assert cost.shape == (2, 3)
     np.testing.assert_allclose(cost, [[0.0, -0.5, 0.0], [0.0, 0.0, -math.sqrt(5)]], rtol=1e-6)
+    # while a run's action reach is narrowed (train.action_reach_ramp) the box is [-reach, reach]
+    narrowed = np.asarray(L.action_penalty_cost(jnp.asarray(actions), 0.5))
+    np.testing.assert_allclose(narrowed, [[0.0, -1.0, 0.0], [0.0, 0.0, -math.hypot(2.5, 1.5)]], rtol=1e-6)
 
 
 # --- the M-step's std half and the α duals, against an independent computation ------------------------------------

@@ -35,13 +35,14 @@ from typing import Any
 import numpy as np
 
 from wildwalk.actor import Actor
-from wildwalk.config import RunConfig, evaluation_config, fall_penalty_stages, scheduled
+from wildwalk.config import RunConfig, action_reach_stages, evaluation_config, fall_penalty_stages, scheduled
 from wildwalk.builders import (EVAL_ACTOR_INDEX, actor_seed, build_agent, build_env, build_exploration,
                                build_training_env)
 from wildwalk.errors import WildwalkError
 from wildwalk.health.monitor import HealthMonitor, warning_message
 from wildwalk.replay import EpisodeStore, RateLimiter, ReplayBuffer
 from wildwalk.replay.mixed import MixedSampler
+from wildwalk.training.action_reach import limit_reach
 from wildwalk.training.checkpoint import CheckpointDir
 from wildwalk.training.evaluation import episode_row
 from wildwalk.training.lockstep import FrozenWeights, Rounds
@@ -120,6 +121,10 @@ class InlineRunner:
         if config.train.lockstep and local_actors == 0:  # refused before the run directory is touched
             raise WildwalkError("train.lockstep takes turns with the inline runner's own actor threads; Ray actors "
                                 "and gateway robots never wait for a round: drop the setting or use --runner inline")
+        if config.train.action_reach_ramp and local_actors == 0:
+            raise WildwalkError("train.action_reach_ramp clips the actions of the inline runner's own actor threads "
+                                "(its schedule is in the run's env steps, which Ray actors and gateway robots do not "
+                                "know): drop the setting or use --runner inline")
         self.config = config = prior_data.absolute_paths(config)
         self.paths = RunPaths(Path(run_dir))
         self.resume = resume
@@ -143,6 +148,7 @@ class InlineRunner:
         self.prior = self._load_prior()
         self.sampler = self.replay if self.prior is None else MixedSampler(self.replay, self.prior, r.prior_fraction)
         self._fall_penalty_stages = fall_penalty_stages(t.fall_penalty_ramp)
+        self._reach_stages = action_reach_stages(t.action_reach_ramp)
         self.limiter = RateLimiter(r.sgd_per_env_step, r.min_replay_steps, r.actors_wait, env_steps, sgd_steps)
         self.metrics = MetricsLogger(self.paths.root)
         self.health = HealthMonitor()  # live joint health per robot: warning rows as a joint crosses its threshold
@@ -425,7 +431,8 @@ class InlineRunner:
         t = self.config.train
         env = build_training_env(self.config, seed=actor_seed(t.seed, index),
                                  env_steps=lambda: self.limiter.env_steps)
-        actor = Actor(env, self._make_policy(), self.weights, actor_id=index, seed=actor_seed(t.seed, index),
+        policy = limit_reach(self._make_policy(), self._reach_stages, lambda: self.limiter.env_steps)
+        actor = Actor(env, policy, self.weights, actor_id=index, seed=actor_seed(t.seed, index),
                       location=t.location or getattr(env.unwrapped, "location", None),
                       exploration=build_exploration(self.config))
         done = 0  # episodes run (lockstep: the rounds this actor has had)
@@ -459,6 +466,7 @@ class InlineRunner:
         every run ends with the evaluation of the policy it trained up to then."""
         t = self.config.train
         evaluator, frozen = None, FrozenWeights()
+        evaluated_at = {"env_steps": self.limiter.env_steps}  # the reach of the policy evaluated (lockstep: its round)
         try:
             while not self._abort.is_set():
                 due = self._next_evaluation(actors)
@@ -467,10 +475,12 @@ class InlineRunner:
                 if due is _EVAL_WAIT:
                     continue
                 counters, weights = due
+                evaluated_at["env_steps"] = self.limiter.env_steps if counters is None else counters[0]
                 if evaluator is None:
                     seed = actor_seed(t.seed, EVAL_ACTOR_INDEX)
                     eval_env = build_env(evaluation_config(self.config), seed=seed)
-                    evaluator = Actor(eval_env, self._make_policy(), self.weights if weights is None else frozen,
+                    policy = limit_reach(self._make_policy(), self._reach_stages, lambda: evaluated_at["env_steps"])
+                    evaluator = Actor(eval_env, policy, self.weights if weights is None else frozen,
                                       actor_id="eval", seed=seed,
                                       location=t.location or getattr(eval_env.unwrapped, "location", None))
                 if weights is not None:
@@ -591,11 +601,12 @@ class InlineRunner:
                     # only two step functions are ever compiled.
                     sizes = [chunk] if granted == chunk else [1] * granted
                     terminal_reward = self._terminal_reward()
+                    reach = scheduled(self._reach_stages, self.limiter.env_steps, 1.0)  # the actors' box now
                     for size in sizes:
                         batches = [self.sampler.sample(self.config.dmpo.batch_size, terminal_reward)
                                    for _ in range(size)]
                         with self._learner_lock:
-                            learner_metrics = self.agent.learner.step_many(batches)
+                            learner_metrics = self.agent.learner.step_many(batches, reach)
                         for k, v in learner_metrics.items():
                             sums[k] = sums.get(k, 0.0) + v * size
                         count += size

@@ -112,8 +112,13 @@ def dmpo_losses(
     batch: Batch,
     key: jax.Array,
     mirror: MirrorSpec | None = None,
+    reach: jax.Array | float = 1.0,
 ) -> tuple[dict[str, jax.Array], dict[str, jax.Array]]:
     """All DMPO losses for one batch, as a pure function of (params, duals); differentiate their sum.
+
+    ``reach``: the box [-reach, reach] the actors' actions are clipped to now (``train.action_reach_ramp``; 1 =
+    the whole action space). The action penalty holds the E-step's samples to that box, so the policy is not
+    improved toward actions the critic has never seen executed.
 
     Returns ({"critic", "policy", "dual"} losses, metrics). The "policy" loss reaches only the policy's
     parameters, "critic" only the encoder's and the critic's, "dual" only the duals.
@@ -164,7 +169,7 @@ def dmpo_losses(
     kl_nonparametric = L.nonparametric_kl(weights)
     penalty_temperature = L.softplus_dual(duals["penalty_temperature"])
     if config.action_penalization:
-        p_weights, p_loss = L.temperature_dual_loss(L.action_penalty_cost(actions), config.epsilon_penalty,
+        p_weights, p_loss = L.temperature_dual_loss(L.action_penalty_cost(actions, reach), config.epsilon_penalty,
                                                     penalty_temperature)
         weights, temperature_loss = weights + p_weights, temperature_loss + p_loss
     alpha_mean, alpha_std = L.softplus_dual(duals["alpha_mean"]), L.softplus_dual(duals["alpha_std"])
@@ -188,6 +193,7 @@ def dmpo_losses(
         "kl_std_bound": jnp.asarray(config.epsilon_stddev),
         "kl_nonparametric": kl_nonparametric,
         "kl_nonparametric_bound": jnp.asarray(config.epsilon),
+        "action_reach": jnp.asarray(reach, jnp.float32),
         "policy_std": jnp.mean(o_std),
         "policy_mean_abs": jnp.mean(jnp.abs(o_mean)),
         "q_mean": jnp.mean(q),
@@ -199,13 +205,15 @@ def dmpo_losses(
 
 
 def sgd_step(networks: DMPONetworks, config: DMPOConfig, state: TrainState, batch: Batch,
-             mirror: MirrorSpec | None = None):
-    """One learner step. Pure: (state, batch) -> (state, metrics). jit it with networks, config and mirror bound."""
+             mirror: MirrorSpec | None = None, reach: jax.Array | float = 1.0):
+    """One learner step. Pure: (state, batch, reach) -> (state, metrics). jit it with networks, config and mirror
+    bound; ``reach`` (see :func:`dmpo_losses`) is traced, so a schedule of it never recompiles."""
     opt = make_optimisers(config)
     key, k_sample = jax.random.split(state.key)
 
     def total_loss(params, duals):
-        parts, metrics = dmpo_losses(networks, config, params, duals, state.target_params, batch, k_sample, mirror)
+        parts, metrics = dmpo_losses(networks, config, params, duals, state.target_params, batch, k_sample, mirror,
+                                     reach)
         return parts["critic"] + parts["policy"] + parts["dual"], (parts, metrics)
 
     (_, (parts, metrics)), (g_params, g_duals) = jax.value_and_grad(total_loss, argnums=(0, 1), has_aux=True)(
@@ -253,10 +261,11 @@ def sgd_step(networks: DMPONetworks, config: DMPOConfig, state: TrainState, batc
 
 
 def sgd_steps(networks: DMPONetworks, config: DMPOConfig, state: TrainState, batches: Batch,
-              mirror: MirrorSpec | None = None):
+              mirror: MirrorSpec | None = None, reach: jax.Array | float = 1.0):
     """``len(batches)`` learner steps in one call: ``sgd_step`` scanned over batches stacked on a leading axis.
     Pure; returns (state, metrics averaged over the steps). The same updates as calling ``sgd_step`` in a loop."""
-    state, metrics = jax.lax.scan(functools.partial(sgd_step, networks, config, mirror=mirror), state, batches)
+    step = functools.partial(sgd_step, networks, config, mirror=mirror, reach=reach)
+    state, metrics = jax.lax.scan(step, state, batches)
     return state, chunk_metrics(metrics)
 
 
@@ -348,21 +357,23 @@ class DMPOLearner:
     def skipped_updates(self) -> int:
         return int(self._state.skipped)
 
-    def step(self, batch: Batch) -> dict[str, float]:
-        self._state, metrics = self._step(self._state, _as_jax_batch(batch))
+    def step(self, batch: Batch, reach: float = 1.0) -> dict[str, float]:
+        """One step; ``reach``: the box the actors' actions are clipped to now (see :func:`dmpo_losses`)."""
+        self._state, metrics = self._step(self._state, _as_jax_batch(batch), reach=np.float32(reach))
         return {k: float(v) for k, v in jax.device_get(metrics).items()}
 
-    def step_many(self, batches: list[Batch]) -> dict[str, float]:
+    def step_many(self, batches: list[Batch], reach: float = 1.0) -> dict[str, float]:
         """``len(batches)`` steps in one jitted call (see :func:`sgd_steps`); metrics averaged over them."""
         if len(batches) == 1:
-            return self.step(batches[0])
+            return self.step(batches[0], reach)
+        reach = np.float32(reach)
         if not self._scan:  # the same steps and the same averaged metrics as sgd_steps, one call each (see __init__)
             per_step = []
             for batch in batches:
-                self._state, metrics = self._step(self._state, _as_jax_batch(batch))
+                self._state, metrics = self._step(self._state, _as_jax_batch(batch), reach=reach)
                 per_step.append(metrics)
             return {k: float(v) for k, v in jax.device_get(_stacked_chunk_metrics(per_step)).items()}
-        self._state, metrics = self._steps(self._state, _as_jax_batch(stack_batches(batches)))
+        self._state, metrics = self._steps(self._state, _as_jax_batch(stack_batches(batches)), reach=reach)
         return {k: float(v) for k, v in jax.device_get(metrics).items()}
 
     def get_weights(self) -> tuple[int, Any]:

@@ -89,9 +89,10 @@ def nonparametric_kl(weights: jax.Array) -> jax.Array:
     return jnp.mean(jnp.sum(weights * jnp.log(n * weights + MPO_FLOAT_EPSILON), axis=0))
 
 
-def action_penalty_cost(actions: jax.Array) -> jax.Array:
-    """MO-MPO's action-penalty objective: minus the distance of each sampled action from the box [-1, 1]."""
-    return -jnp.linalg.norm(actions - jnp.clip(actions, -1.0, 1.0), axis=-1)
+def action_penalty_cost(actions: jax.Array, reach: jax.Array | float = 1.0) -> jax.Array:
+    """MO-MPO's action-penalty objective: minus the distance of each sampled action from the box [-reach, reach]
+    (the actions the actors can send: [-1, 1], or less while a run's action reach is narrowed)."""
+    return -jnp.linalg.norm(actions - jnp.clip(actions, -reach, reach), axis=-1)
 
 
 # --- policy improvement: M-step with decoupled, per-dimension KL constraints ---------------------------------------
