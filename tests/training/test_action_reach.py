@@ -135,3 +135,33 @@ def test_the_learners_action_penalty_uses_the_reach():
     whole, default, narrow = policy_loss(reach=jnp.float32(1.0)), policy_loss(), policy_loss(reach=jnp.float32(0.2))
     assert whole == default and default[2] == 1.0 and narrow[2] == pytest.approx(0.2)
     assert narrow[1] != whole[1]  # the penalty's temperature dual sees samples outside the narrow box
+
+
+def test_the_target_critic_scores_samples_outside_the_reach_as_clipped_into_it():
+    """A target policy whose samples all lie past the reach (mean 1, std 0.2, reach 0.2): each is executed as 0.2
+    on every joint, so all score alike and the E-step has nothing to prefer (its KL ~0); with the whole range the
+    same samples differ, and so do their scores. Mutation killed: the critic scoring the raw samples."""
+    from tests.agents.test_dmpo_learner import ACTIONS, BLIND, SMALL, make_batch
+    from wildwalk.agents.dmpo import DMPOAgent
+    from wildwalk.agents.dmpo.learner import dmpo_losses
+
+    agent = DMPOAgent(SMALL, BLIND, ACTIONS, seed=0)
+    state, batch = agent.learner.state, make_batch(BLIND, seed=3)
+    rng = np.random.default_rng(0)
+    target = jax.tree.map(np.asarray, state.target_params)
+    target["critic"] = jax.tree.map(lambda x: x + 0.3 * rng.standard_normal(x.shape).astype(x.dtype), target["critic"])
+    head = target["policy"]["params"]
+    mean_layer, std_layer = sorted(k for k in head if k.startswith("Dense"))[-2:]
+    head[mean_layer] = {"kernel": np.zeros_like(head[mean_layer]["kernel"]),
+                        "bias": np.full_like(head[mean_layer]["bias"], 1.0)}
+    # softplus(b) * (0.5 / softplus(0)) = 0.2
+    pre_std = np.log(np.expm1(0.2 * np.log(2.0) / 0.5))
+    head[std_layer] = {"kernel": np.zeros_like(head[std_layer]["kernel"]),
+                       "bias": np.full_like(head[std_layer]["bias"], pre_std)}
+
+    def kl(reach):
+        _, metrics = dmpo_losses(agent.networks, SMALL, state.params, state.duals, target, batch,
+                                 jax.random.PRNGKey(1), reach=jnp.float32(reach))
+        return float(metrics["kl_nonparametric"])
+
+    assert kl(0.2) < 1e-9 and kl(1.0) > 1e-5

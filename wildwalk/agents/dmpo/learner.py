@@ -117,8 +117,9 @@ def dmpo_losses(
     """All DMPO losses for one batch, as a pure function of (params, duals); differentiate their sum.
 
     ``reach``: the box [-reach, reach] the actors' actions are clipped to now (``train.action_reach_ramp``; 1 =
-    the whole action space). The action penalty holds the E-step's samples to that box, so the policy is not
-    improved toward actions the critic has never seen executed.
+    the whole action space). The target critic scores each sampled action as clipped into that box (what an actor
+    would execute) and the action penalty holds the samples to it, so the policy is not improved toward actions
+    the critic has never seen executed.
 
     Returns ({"critic", "policy", "dual"} losses, metrics). The "policy" loss reaches only the policy's
     parameters, "critic" only the encoder's and the critic's, "dual" only the duals.
@@ -149,7 +150,10 @@ def dmpo_losses(
     else:  # no extra key split: the updates without dropout stay exactly as they were
         target_drop = online_drop = {}
     actions = t_mean + t_std * jax.random.normal(key, (n, *t_mean.shape))  # (N, B, A)
-    next_logits = cri.apply(target_params["critic"], target_features, actions, **target_drop)  # (N, B, K)
+    # Scored as executed: the actors clip to the reach (the critic itself clips to [-1, 1]), so a sample outside
+    # it is valued as its clipped version, never by extrapolating past what the replay holds.
+    executed = jnp.clip(actions, -reach, reach)
+    next_logits = cri.apply(target_params["critic"], target_features, executed, **target_drop)  # (N, B, K)
     next_probs = sg(jax.nn.softmax(next_logits, axis=-1))  # (N, B, K)
     next_q = jnp.sum(next_probs * support, axis=-1)  # (N, B): target critic mean, scores for the E-step
 
@@ -157,7 +161,8 @@ def dmpo_losses(
     features = enc.apply(params["encoder"], observation)
     logits = cri.apply(params["critic"], features, action, **online_drop)
     if config.critic_bootstrap == "mean":  # the value of continuing with the target policy's mean action
-        mean_logits = cri.apply(target_params["critic"], target_features, t_mean, **target_drop)  # (B, K)
+        mean_logits = cri.apply(target_params["critic"], target_features, jnp.clip(t_mean, -reach, reach),
+                                **target_drop)  # (B, K)
         bootstrap_probs = sg(jax.nn.softmax(mean_logits, axis=-1))
     else:  # the paper's: a mixture over the target policy's samples
         bootstrap_probs = next_probs.mean(0)
