@@ -21,8 +21,8 @@ def test_a_stop_signal_inside_a_learner_step_still_checkpoints(tmp_path, signals
     learner = runner.agent.learner
     jitted, calls = learner._step, []
 
-    def step_then_signal(state, batch):  # the signals arrive between the step's return and its assignment
-        out = jitted(state, batch)
+    def step_then_signal(state, batch, **reach):  # the signals arrive between the step's return and its assignment
+        out = jitted(state, batch, **reach)
         calls.append(1)
         if len(calls) == 5:
             previous = signal.signal(signal.SIGTERM, signal.getsignal(signal.SIGTERM))
