@@ -193,9 +193,8 @@ def load_policy(run_dir: str | Path, config: RunConfig, env: gymnasium.Env, chec
     ``checkpoint`` names one file of ``checkpoints/`` instead (the run as it was then).
     Returns (policy, counters {"env_steps", "sgd_steps", ...}, the file it came from). A run with neither file, a
     damaged file, or parameters that do not fit this config's networks is a clear :class:`WildwalkError`."""
-    from wildwalk.training.policy_file import read_latest_policy, restore_like
-
     from wildwalk.training.action_reach import limit_reach
+    from wildwalk.training.policy_file import read_latest_policy, restore_like
 
     networks = build_networks(config, env)
     found = read_latest_policy(Path(run_dir), checkpoint)

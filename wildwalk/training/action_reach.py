@@ -8,8 +8,9 @@ but also takes away the long strides a fast gait needs. Growing the band as the 
 
 Why the clip is on the policy's side and not in the env: the actor stores the action it sent, so what the replay
 holds is what was executed, in the same units at every stage — a transition collected at reach 0.5 means the same
-to the critic when the reach is 1. The learner is told the reach too (its action penalty holds the E-step's
-samples to the same box), so the policy is not pushed toward actions the critic has never seen executed. On the
+to the critic when the reach is 1. The learner is told the reach too (its target critic scores each sampled action
+as clipped into the box, and its action penalty holds the samples to it), so the policy is not pushed toward actions
+the critic has never seen executed. On the
 OP3 court the action space is each joint's safe range about walk-ready (:mod:`wildwalk.task.actions`), so a reach
 of 0.5 commands at most half-way from walk-ready to either end of every joint's range, on hardware as in
 simulation.
