@@ -89,12 +89,10 @@ class Scorer:
 
         nets = build_networks(config, env)
         params = learner_state["params"]
-        support = jnp.asarray(nets.support)
 
         def q(obs, act):
             features = nets.encoder.apply(params["encoder"], obs)
-            logits = nets.critic.apply(params["critic"], features, act)
-            return jnp.sum(jax.nn.softmax(logits, axis=-1) * support, axis=-1)
+            return nets.critic_value(params["critic"], features, act)
 
         def v_mean(obs):
             mean, _ = nets.policy.apply(params["policy"], nets.encoder.apply(params["encoder"], obs))

@@ -38,6 +38,7 @@ RESUME_FIXED_FIELDS = (
     "train.env", "train.agent", "task.history_length", "task.clock_period_s", "task.heading_window_s",
     "dmpo.num_atoms",
     "dmpo.policy_hidden", "dmpo.critic_hidden", "dmpo.critic_layer_norm", "dmpo.critic_batch_renorm",
+    "dmpo.num_critics",
     "dmpo.encoder_channels",
     "dmpo.encoder_res_blocks",
     "dmpo.encoder_embedding", "dmpo.encoder_stem", "dmpo.encoder_stem_factor",

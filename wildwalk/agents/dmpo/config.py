@@ -87,6 +87,16 @@ class DMPOConfig:
     # MPO's trust region is measured against it. Their other settings are one flag each: ``critic_hidden`` 2048
     # wide, ``adam_beta1`` 0.5, ``critic_learning_rate`` 1e-3, ``policy_update_period`` 3.
     critic_batch_renorm: bool = False  # CrossQ's critic: batch renorm, no target critic (with critic_layer_norm false)
+    # A pessimistic ensemble of critics (REDQ, Chen et al. 2021; with 2 critics and a minimum over both, TD3's
+    # clipped double Q): ``num_critics`` critics with their own initialisations, one vmapped stack of parameters,
+    # all fitted to one target. That target bootstraps, per sampled action, from whichever of ``critic_min_over``
+    # members drawn at random (afresh every step) values it lower; the E-step scores each sample with the mean
+    # over every member. Why: a single critic's error is as often upward as downward, and MPO improves the policy
+    # toward exactly the actions it overrates; on the OP3 those are the risky gaits whose fall is still seconds
+    # away (a lone critic valued them near +20 while their discounted return was -1 ... -4). The minimum of two
+    # independent estimates prices that unseen risk. Cost: about num_critics times the critic's FLOPs.
+    num_critics: int = 1  # 1 = the paper's single critic
+    critic_min_over: int = 2  # members the bootstrap takes its minimum over (REDQ's M; at most num_critics)
     batch_renorm_momentum: float = 0.01  # of the running averages (CrossQ: 0.01)
     # Plain batch norm first, so that r and d are measured against running averages that mean something.
     batch_renorm_warmup: int = 100_000  # applied learner steps before the renormalisation starts (CrossQ: 100k)
@@ -160,6 +170,16 @@ class DMPOConfig:
         if self.critic_batch_renorm and self.critic_dropout > 0:
             raise ConfigError("critic_dropout", self.critic_dropout, "0 with critic_batch_renorm (no DroQ dropout "
                               "in CrossQ's critic)")
+        for name in ("num_critics", "critic_min_over"):
+            value = getattr(self, name)
+            if isinstance(value, bool) or not isinstance(value, int) or value < 1:
+                raise ConfigError(name, value, "an integer >= 1")
+        if self.num_critics > 1 and self.critic_min_over > self.num_critics:
+            raise ConfigError("critic_min_over", self.critic_min_over,
+                              f"at most num_critics={self.num_critics} (members the bootstrap's minimum is over)")
+        if self.num_critics > 1 and self.critic_batch_renorm:
+            raise ConfigError("num_critics", self.num_critics, "1 with critic_batch_renorm (CrossQ's joint pass "
+                              "has no target critic to take a minimum over)")
         m = self.batch_renorm_momentum
         if isinstance(m, bool) or not isinstance(m, (int, float)) or not 0.0 < m <= 1.0:
             raise ConfigError("batch_renorm_momentum", m, "a number in (0, 1]")

@@ -9,7 +9,9 @@ One step, top to bottom (see ``dmpo_losses``):
      (CrossQ) there is no target critic: the online critic scores them in one joint training-mode pass with the
      replay's (o, a), its batch statistics pooled over both, its outputs at o' without gradient.
   2. Critic: cross-entropy to the projected n-step target, the bootstrap a mixture over the N sampled actions
-     (or, with ``critic_bootstrap="mean"``, the target critic at the target policy's mean action).
+     (or, with ``critic_bootstrap="mean"``, the target critic at the target policy's mean action). With
+     ``num_critics`` > 1 every member fits that one target, bootstrapped per action from the lower-valued of
+     ``critic_min_over`` members drawn at random, and the E-step scores with the members' mean (REDQ).
      Its gradient also trains the image encoder; nothing else does.
   3. Policy (MPO) at o': E-step weights from the temperature dual (plus the action-penalty objective), then the
      decoupled weighted-maximum-likelihood M-step with per-dimension KL constraints. The policy sees the online
@@ -160,6 +162,10 @@ def dmpo_losses(
         online_drop = {"deterministic": False, "rngs": {"dropout": k_online_drop}}
     else:  # no extra key split: the updates without dropout stay exactly as they were
         target_drop = online_drop = {}
+    ensemble = config.num_critics > 1
+    if ensemble:  # which members the bootstrap's minimum is over (a single critic draws nothing: same stream)
+        key, k_members = jax.random.split(key)
+        members = jax.random.permutation(k_members, config.num_critics)[:config.critic_min_over]
     actions = t_mean + t_std * jax.random.normal(key, (n, *t_mean.shape))  # (N, B, A)
     # Scored as executed: the actors clip to the reach (the critic itself clips to [-1, 1]), so a sample outside
     # it is valued as its clipped version, never by extrapolating past what the replay holds.
@@ -182,15 +188,28 @@ def dmpo_losses(
         logits = cri.apply(params["critic"], features, action, **online_drop)
         mean_logits = (cri.apply(target_params["critic"], target_features, executed_mean, **target_drop)
                        if config.critic_bootstrap == "mean" else None)  # (B, K)
+    # With an ensemble every critic output has a leading members axis: next_logits (C, N, B, K), logits (C, B, K).
     next_probs = sg(jax.nn.softmax(next_logits, axis=-1))  # (N, B, K)
     next_q = jnp.sum(next_probs * support, axis=-1)  # (N, B): the bootstrap critic's means, the E-step's scores
+    if ensemble:  # the bootstrap from the lower of the drawn members, per action; the E-step from their mean
+        next_probs = lower_valued(next_probs[members], next_q[members])
+        next_q = next_q.mean(0)
 
     # 2. Critic: n-step distributional TD with the bootstrap a mixture over the sampled actions.
     if config.critic_bootstrap == "mean":  # the value of continuing with the target policy's mean action
         bootstrap_probs = sg(jax.nn.softmax(mean_logits, axis=-1))
+        if ensemble:
+            bootstrap_probs = bootstrap_probs[members]
+            bootstrap_probs = lower_valued(bootstrap_probs, jnp.sum(bootstrap_probs * support, axis=-1))
     else:  # the paper's: a mixture over the target policy's samples
         bootstrap_probs = next_probs.mean(0)
-    critic_loss, _ = L.categorical_critic_loss(logits, batch.reward, batch.discount, bootstrap_probs, support)
+    if ensemble:  # every member fitted to the one target; the sum gives each the gradient a lone critic gets
+        member_loss = jax.vmap(lambda lg: L.categorical_critic_loss(lg, batch.reward, batch.discount,
+                                                                    bootstrap_probs, support)[0])(logits)
+        critic_loss, critic_loss_metric = jnp.sum(member_loss), jnp.mean(member_loss)
+    else:
+        critic_loss, _ = L.categorical_critic_loss(logits, batch.reward, batch.discount, bootstrap_probs, support)
+        critic_loss_metric = critic_loss
 
     # 3. Policy: E-step (temperature duals), M-step (decoupled per-dimension KL).
     temperature = L.softplus_dual(duals["temperature"])
@@ -206,9 +225,14 @@ def dmpo_losses(
     m = L.decoupled_mstep_loss(o_mean, o_std, sg(t_mean), sg(t_std), sg(actions), weights, alpha_mean, alpha_std,
                                config.epsilon_mean, config.epsilon_stddev)
 
-    q = jnp.sum(jax.nn.softmax(logits, axis=-1) * support, axis=-1)
+    q = jnp.sum(jax.nn.softmax(logits, axis=-1) * support, axis=-1)  # (B,), or (C, B) with an ensemble
+    spread = {}
+    if ensemble:  # how far the members disagree at the replay's (o, a): what the pessimism acts on
+        spread = {"q_member_spread": jnp.mean(jnp.max(q, axis=0) - jnp.min(q, axis=0))}
+        q = q.mean(0)
     metrics = {
-        "critic_loss": critic_loss,
+        **spread,
+        "critic_loss": critic_loss_metric,
         "policy_loss": m.policy_loss,
         "temperature": temperature,
         "penalty_temperature": penalty_temperature,
@@ -231,6 +255,15 @@ def dmpo_losses(
     }
     # m.loss holds the weighted ML, the KL penalties (policy gradient only) and the α duals (dual gradient only).
     return {"critic": critic_loss, "policy": m.loss, "dual": temperature_loss}, metrics, new_batch_stats
+
+
+def lower_valued(probs: jax.Array, values: jax.Array) -> jax.Array:
+    """Per entry, the distribution of whichever member values it lowest: probs (M, ..., K) and their means
+    values (M, ...) -> (...,  K). REDQ's in-target minimisation for a distributional critic — the minimum is
+    taken over the members' expected returns and the chosen member's whole distribution is kept (a pointwise
+    minimum of probabilities would not be a distribution)."""
+    lowest = jnp.argmin(values, axis=0)  # (...)
+    return jnp.take_along_axis(probs, lowest[None, ..., None], axis=0)[0]
 
 
 def sgd_step(networks: DMPONetworks, config: DMPOConfig, state: TrainState, batch: Batch,

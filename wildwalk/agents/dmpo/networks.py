@@ -227,6 +227,26 @@ class CategoricalCritic(nn.Module):
         return nn.Dense(self.num_atoms, kernel_init=init)(x)
 
 
+class CriticEnsemble(nn.Module):
+    """``num_critics`` :class:`CategoricalCritic` s as one module: their parameters stacked on a leading axis (each
+    member its own initialisation and dropout), one vmapped forward pass. (features, action) -> logits
+    (num_critics, ..., num_atoms). The learner's pessimistic bootstrap (see ``DMPOConfig.num_critics``) chooses
+    among the members; every other reader of a critic takes their mean (:meth:`DMPONetworks.critic_value`)."""
+
+    num_critics: int
+    num_atoms: int
+    hidden: Sequence[int]
+    norm_every_layer: bool = False
+    dropout: float = 0.0
+
+    @nn.compact
+    def __call__(self, features, action, deterministic: bool = True):
+        members = nn.vmap(CategoricalCritic, variable_axes={"params": 0}, split_rngs={"params": True, "dropout": True},
+                          in_axes=None, out_axes=0, axis_size=self.num_critics)
+        return members(self.num_atoms, self.hidden, self.norm_every_layer, self.dropout, name="members")(
+            features, action, deterministic)
+
+
 class JointBatchRenorm(nn.Module):
     """Batch Renormalization (Ioffe 2017) with its statistics pooled over several arrays, each weighing the same.
 
@@ -313,8 +333,19 @@ class DMPONetworks:
     action_dim: int
     encoder: Encoder
     policy: GaussianPolicy
-    critic: CategoricalCritic | BatchRenormCritic
+    critic: CategoricalCritic | CriticEnsemble | BatchRenormCritic
     support: np.ndarray  # (num_atoms,) float32, the critic's atoms
+
+    @property
+    def num_critics(self) -> int:
+        return self.critic.num_critics if isinstance(self.critic, CriticEnsemble) else 1
+
+    def critic_value(self, critic_params: dict, features: jax.Array, action: jax.Array) -> jax.Array:
+        """The critic's expected return at (features, action) — with an ensemble, the mean over its members (what
+        the E-step scores with): (..., B) for action (..., B, A)."""
+        logits = self.critic.apply(critic_params, features, action)
+        values = jnp.sum(jax.nn.softmax(logits, axis=-1) * jnp.asarray(self.support), axis=-1)
+        return values.mean(axis=0) if self.num_critics > 1 else values
 
     def init(self, key: jax.Array) -> dict:
         k_enc, k_pol, k_cri = jax.random.split(key, 3)
@@ -336,6 +367,9 @@ def make_networks(config: DMPOConfig, observation_space: gymnasium.spaces.Dict, 
         policy=GaussianPolicy(action_dim, tuple(config.policy_hidden), config.init_policy_std, config.min_policy_std),
         critic=(BatchRenormCritic(config.num_atoms, tuple(config.critic_hidden), config.batch_renorm_momentum)
                 if config.critic_batch_renorm else
+                CriticEnsemble(config.num_critics, config.num_atoms, tuple(config.critic_hidden),
+                               config.critic_layer_norm, config.critic_dropout)
+                if config.num_critics > 1 else
                 CategoricalCritic(config.num_atoms, tuple(config.critic_hidden), config.critic_layer_norm,
                                   config.critic_dropout)),
         support=np.linspace(config.v_min, config.v_max, config.num_atoms, dtype=np.float32),
