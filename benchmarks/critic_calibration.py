@@ -83,7 +83,6 @@ class Scorer:
 
     def __init__(self, config, env, learner_state: dict):
         import jax
-        import jax.numpy as jnp
 
         from wildwalk.builders import build_networks
 

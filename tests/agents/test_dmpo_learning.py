@@ -109,5 +109,20 @@ def test_crossq_dmpo_learns_pendulum_swing_up():
     assert result["after"] > THRESHOLD, f"CrossQ-DMPO did not learn: {result['after']:.0f} <= {THRESHOLD}"
 
 
+@pytest.mark.slow
+def test_pessimistic_ensemble_dmpo_learns_pendulum_swing_up():
+    """The same task and threshold with two critics and the bootstrap from the lower-valued of the two (TD3's
+    clipped double Q in REDQ's form): pessimism must not stop DMPO from learning a task it learns alone."""
+    config = CONFIG.replace(num_critics=2, critic_min_over=2)
+    result = train_pendulum(config, TRAIN_EPISODES)
+    print(f"\nbefore learning {result['before']:.0f}  after {result['after']:.0f}  threshold {THRESHOLD:.0f}  "
+          f"({result['sgd_steps']} SGD steps, {result['seconds']:.0f} s, members apart by "
+          f"{result['metrics']['q_member_spread']:.1f})")
+    assert result["metrics"]["skipped_updates"] == 0
+    assert result["metrics"]["q_member_spread"] > 0.0, "two critics that agree exactly are one critic"
+    assert result["before"] < THRESHOLD - 300, "the untrained (zero-learning-rate) agent should fail clearly"
+    assert result["after"] > THRESHOLD, f"ensemble DMPO did not learn: {result['after']:.0f} <= {THRESHOLD}"
+
+
 if __name__ == "__main__":
     test_dmpo_learns_pendulum_swing_up()

@@ -201,12 +201,15 @@ def run_all(seconds: float = 10.0) -> dict:
     crossq = preset.replace(critic_layer_norm=False, critic_batch_renorm=True)
     crossq_256 = learner_sgd_per_s("blind", batch, seconds, crossq)
     crossq_1024 = learner_sgd_per_s("blind", batch, seconds, crossq.replace(critic_hidden=(1024, 1024)))
+    # A pessimistic pair of critics (num_critics 2): the price of the second critic's passes.
+    ensemble_2 = learner_sgd_per_s("blind", batch, seconds, preset.replace(num_critics=2))
     return {
         "learner_sgd_per_s_blind_preset_1_per_call": preset_one["sgd_per_s"],
         "learner_sgd_per_s_blind_preset": preset_chunked["sgd_per_s"],
         "learner_steps_per_call": preset.steps_per_call,
         "learner_sgd_per_s_blind_preset_crossq": crossq_256["sgd_per_s"],
         "learner_sgd_per_s_blind_preset_crossq_1024": crossq_1024["sgd_per_s"],
+        "learner_sgd_per_s_blind_preset_2_critics": ensemble_2["sgd_per_s"],
         # How far the preset's learner is from compute-bound: its FLOPs per step at its CPU rate vs a plain matmul's.
         "learner_gflop_per_step_blind_preset": preset_chunked["gflop_per_step"],
         "learner_gflop_per_cpu_s_blind_preset": preset_chunked["gflop_per_cpu_s"],
