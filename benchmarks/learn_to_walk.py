@@ -576,7 +576,11 @@ def evaluate_checkpoints(run_dir: Path, episodes: int, seed: int, max_falls_per_
         print(f"  {name}: {row['env_steps']:,} env steps, {row.get('forward_speed_mean') or 0:.3f} m/s, "
               f"{row.get('falls_per_min') or 0:.2f} falls/min", flush=True)
 
-    rows = evaluate_selected(run_dir, episodes, seed, every=every, on_result=show)
+    training = read_rows(run_dir)
+    # Each checkpoint with the training falls up to it: what any checkpoint chosen later (the best one within a
+    # budget) cost the robot, without going back to the run's metrics.
+    rows = [with_falls_to(r, training) for r in evaluate_selected(run_dir, episodes, seed, every=every,
+                                                                  on_result=show)]
     first = {}
     for name, v in THRESHOLDS.items():
         hit = first_meeting(rows, v, max_falls_per_min)
@@ -584,7 +588,6 @@ def evaluate_checkpoints(run_dir: Path, episodes: int, seed: int, max_falls_per_
                                                 hit["forward_speed_mean"], "falls_per_min": hit["falls_per_min"]}
     best = best_checkpoint(rows, max_falls_per_min)
     steady = None if best is None else {k: best[k] for k in ("env_steps", "forward_speed_mean", "falls_per_min")}
-    training = read_rows(run_dir)
     return {"episodes": episodes, "seed": seed, "every_env_steps": every or None, "checkpoints": rows,
             "milestones": with_training_falls(first, training), "best_steady": with_falls_to(steady, training)}
 
@@ -608,7 +611,8 @@ def best_steady_summary(per_seed: dict[int, dict], target: float = THRESHOLDS["w
     past the mark does) — so that a run trained past the issue's budget (``--budget-steps``) is judged at the budget
     as well as at its end, from the same evaluations, at
     ``max_falls_per_min`` (the whole run's best steady checkpoint was chosen when its checkpoints were evaluated, at
-    the same limit). The training falls to such a checkpoint are not in the summary's input (None)."""
+    the same limit). Training falls per seed: those up to the chosen checkpoint (None for a checkpoint row that
+    does not carry them)."""
     import statistics
 
     from wildwalk.eval.selection import best_checkpoint

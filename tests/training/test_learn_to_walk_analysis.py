@@ -93,6 +93,9 @@ def test_checkpoint_milestones_evaluate_the_first_checkpoint_past_each_multiple_
     cached = json.loads(cache.read_text())["1@5"]
     assert len(cached) == 3 and skipped in cached
     mtime = cache.stat().st_mtime_ns
+    training = ltw.read_rows(run)
+    assert [r["training_falls"] for r in result["checkpoints"]] == [
+        ltw.training_falls(training, r["env_steps"]) for r in result["checkpoints"]]
     assert ltw.evaluate_checkpoints(run, episodes=1, seed=5, max_falls_per_min=1.0, every=100) == result
     assert cache.stat().st_mtime_ns == mtime  # nothing evaluated twice
 
@@ -174,6 +177,9 @@ def test_best_steady_within_a_budget_ignores_later_checkpoints(ltw):
     assert budget["speed_per_seed"] == {0: 0.11, 1: 0.0}
     assert budget["env_steps_per_seed"] == {0: 150_320, 1: None}
     assert budget["within_env_steps"] == 150_000 and budget["worst_speed"] == 0.0
+    for n, c in enumerate(per_seed[0]["checkpoint_evals"]["checkpoints"]):  # falls to each, as the benchmark adds
+        c["training_falls"] = 10 * (n + 1)
+    assert ltw.best_steady_summary(per_seed, within=150_000)["training_falls_per_seed"] == {0: 20, 1: None}
     assert [c["env_steps"] for c in ltw.up_to(per_seed[0]["checkpoint_evals"]["checkpoints"][::-1], 150_000)] == [
         100_000, 150_320]
     # the falls limit is the one asked: at 0.4 falls/min no checkpoint within 150k is steady
