@@ -181,3 +181,29 @@ def test_a_single_critic_has_no_members_axis():
     logits = agent.networks.critic.apply(agent.learner.state.params["critic"], features, make_batch().action)
     assert logits.shape == (6, CONFIG.num_atoms) and agent.networks.num_critics == 1
     assert "members" not in agent.learner.state.params["critic"]["params"]
+
+
+def test_the_mean_action_bootstrap_takes_the_lowest_member_too(setup):
+    """With ``critic_bootstrap`` mean the target is the distribution of the member that values the target policy's
+    mean action lowest, per state, and every member fits it."""
+    networks, state, batch = setup
+    config = ENSEMBLE.replace(critic_bootstrap="mean")
+    key = jax.random.PRNGKey(5)
+    got = float(dmpo_losses(networks, config, state.params, state.duals, state.target_params, batch, key)[0]["critic"])
+    enc, pol = networks.encoder, networks.policy
+    lone = CategoricalCritic(config.num_atoms, tuple(config.critic_hidden), config.critic_layer_norm)
+    z = np.asarray(networks.support, np.float64)
+    t_mean, _ = pol.apply(state.target_params["policy"], enc.apply(state.params["encoder"], batch.next_observation))
+    target_features = enc.apply(state.target_params["encoder"], batch.next_observation)
+    probs = np.stack([_softmax(np.asarray(lone.apply(member(state.target_params["critic"], i), target_features,
+                                                     t_mean), np.float64), -1) for i in range(3)])  # (C, B, K)
+    lowest = np.sum(probs * z, -1).argmin(0)
+    assert len(np.unique(lowest)) >= 2  # precondition: the lowest member differs between states
+    atoms = batch.reward[:, None].astype(np.float64) + batch.discount[:, None].astype(np.float64) * z[None]
+    target = _project(atoms, probs[lowest, np.arange(len(lowest))], z)
+    features = enc.apply(state.params["encoder"], batch.observation)
+    want = 0.0
+    for i in range(3):
+        logits = np.asarray(lone.apply(member(state.params["critic"], i), features, batch.action), np.float64)
+        want += np.mean(-np.sum(target * (logits - np.log(np.exp(logits).sum(-1, keepdims=True))), axis=-1))
+    assert got == pytest.approx(want, rel=1e-5)
