@@ -18,6 +18,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import sys
 from pathlib import Path
 
@@ -26,8 +27,10 @@ import numpy as np
 from wildwalk.errors import WildwalkError
 
 def probe(run_dir: Path, checkpoint: str | None, scales: list[float], episodes: int, seed: int,
-          progress=None) -> dict:
-    """Falls and true speed of ``checkpoint``'s policy acting with each noise scale (same env seed per scale)."""
+          progress=None, fade_deg: tuple[float, float] | None = None) -> dict:
+    """Falls and true speed of ``checkpoint``'s policy acting with each noise scale (same env seed per scale); with
+    ``fade_deg`` each scale > 0 is probed a second time with the noise fading out between those inclinations
+    (``dmpo.noise_fade_from_deg``/``_to_deg``), so a fade's effect on the falls is measured on one policy."""
     from wildwalk.actor import Actor
     from wildwalk.builders import load_policy
     from wildwalk.eval.evaluate import load_run_config, make_eval_env
@@ -38,11 +41,13 @@ def probe(run_dir: Path, checkpoint: str | None, scales: list[float], episodes: 
     config = load_run_config(run_dir)
     exponent = config.dmpo.exploration_noise_exponent
     rows, policy = [], None
-    for scale in scales:
+    own = config.dmpo.noise_fade  # the run's own fade (None: off), as its actors acted
+    fades = [own] + ([tuple(math.radians(x) for x in fade_deg)] if fade_deg is not None else [])
+    for scale, fade in [(s, f) for s in scales for f in (fades if s > 0 else [None])]:
         env, _ = make_eval_env(config, None, seed)  # a fresh court per scale: the same starts for every size
         if policy is None:
             policy, counters, path = load_policy(run_dir, config, env, checkpoint)
-        exploration = Exploration(exponent, scale) if scale > 0 else Exploration(exponent)
+        exploration = Exploration(exponent, scale, fade) if scale > 0 else Exploration(exponent)
         actor = Actor(env, policy, None, actor_id="noise-probe", seed=seed, exploration=exploration)
         collected, deviations = [], []
         for _ in range(episodes):
@@ -57,6 +62,7 @@ def probe(run_dir: Path, checkpoint: str | None, scales: list[float], episodes: 
         s = summarize(collected)
         s.update(trajectory_summary(env.finished(), s.get("falls", 0)))  # falls per minute as `wildwalk eval` has it
         rows.append({"scale": scale, "policy_std_times_scale": scale * config.dmpo.init_policy_std,
+                     "fade_deg": None if fade is None else [round(math.degrees(x), 6) for x in fade],
                      "episodes": s["episodes"], "steps": s["steps"], "falls": s.get("falls", 0),
                      "falls_per_min": s["falls_per_minute"],
                      "action_noise_rms": float(np.sqrt(np.mean(np.concatenate(deviations) ** 2))),
@@ -71,6 +77,8 @@ def main(argv=None) -> int:
     parser.add_argument("--checkpoint", default=None, help="a file in RUN/checkpoints/ (default: the newest)")
     parser.add_argument("--scales", default="1,0.5,0.25,0",
                         help="noise sizes as multiples of the policy's std, comma-separated; 0 = the mean action")
+    parser.add_argument("--fade", default=None, metavar="FROM,TO",
+                        help="also probe each scale with the noise fading out from FROM to TO degrees of inclination")
     parser.add_argument("--episodes", type=int, default=6)
     parser.add_argument("--seed", type=int, default=31)
     parser.add_argument("--out", type=Path, help="write PREFIX.json")
@@ -83,19 +91,29 @@ def main(argv=None) -> int:
         parser.error(f"--scales must be numbers >= 0, got {args.scales!r}")
     if args.episodes < 1:
         parser.error("--episodes must be >= 1")
+    fade = None
+    if args.fade is not None:
+        try:
+            fade = tuple(float(x) for x in args.fade.split(","))
+        except ValueError:
+            parser.error(f"--fade must be FROM,TO in degrees, got {args.fade!r}")
+        if len(fade) != 2 or not 0 < fade[0] < fade[1] <= 90:
+            parser.error(f"--fade must be FROM,TO degrees with 0 < FROM < TO <= 90, got {args.fade!r}")
     from rich.progress import Progress
 
     try:
         with Progress() as bar:
-            task = bar.add_task("episodes", total=len(scales) * args.episodes)
+            variants = sum(1 + (fade is not None) if s > 0 else 1 for s in scales)
+            task = bar.add_task("episodes", total=variants * args.episodes)
             result = probe(args.run_dir, args.checkpoint, scales, args.episodes, args.seed,
-                           progress=lambda: bar.advance(task))
+                           progress=lambda: bar.advance(task), fade_deg=fade)
     except WildwalkError as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 2
     result["command"] = "python benchmarks/noise_falls.py " + " ".join(argv if argv is not None else sys.argv[1:])
     for r in result["rows"]:
-        print(f"scale {r['scale']:g} (σ {r['policy_std_times_scale']:.3f}): {r['steps']} steps, {r['falls']} falls, "
+        faded = f", fading {r['fade_deg'][0]:g}–{r['fade_deg'][1]:g}°" if r["fade_deg"] else ""
+        print(f"scale {r['scale']:g} (σ {r['policy_std_times_scale']:.3f}{faded}): {r['steps']} steps, {r['falls']} falls, "
               f"{r['falls_per_min']:.2f} falls/min, true speed {r['forward_speed_mean']:.3f} m/s, "
               f"action noise RMS {r['action_noise_rms']:.3f}")
     if args.out:

@@ -95,6 +95,7 @@ class Actor:
         self.location = location
         self.max_episode_steps = max_episode_steps
         self._np_rng = np.random.default_rng(seed)
+        self._exploration = exploration
         # exploration noise: the generator itself (white, the paper's), or coloured/scaled (wildwalk.exploration)
         source = exploration.source(int(np.prod(env.action_space.shape)), self._np_rng)
         self._noise = None if source is self._np_rng else source
@@ -134,6 +135,8 @@ class Actor:
             self._noise.new_episode()
             noise = self._noise
         while not invalid and not (terminated or truncated):
+            if noise is self._noise:  # how much noise this step, from what the robot reported last (Exploration.gain)
+                self._noise.gain = self._exploration.gain(last_info)
             action = np.asarray(self.policy.act(obs, noise, deterministic), np.float32)
             obs, reward, terminated, truncated, info = self.env.step(action)
             actions.append(action)

@@ -163,8 +163,9 @@ def build_agent(config: RunConfig, env: gymnasium.Env):
 
 
 def build_exploration(config: RunConfig) -> Exploration:
-    """How this run's actors explore (noise colour and size), from its DMPO settings."""
-    return Exploration(config.dmpo.exploration_noise_exponent, config.dmpo.exploration_noise_scale)
+    """How this run's actors explore (noise colour, size and fade), from its DMPO settings."""
+    d = config.dmpo
+    return Exploration(d.exploration_noise_exponent, d.exploration_noise_scale, d.noise_fade)
 
 
 def build_policy(config: RunConfig, env: gymnasium.Env, version: int, params: Any, networks=None):

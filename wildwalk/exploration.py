@@ -19,13 +19,27 @@ collects data. On a robot that must stay upright those pull apart: a σ large en
 a standing robot over in training while the mean policy stands, so most stored episodes end in falls the
 evaluated policy would not have. A scale below 1 acts with scale·σ and leaves the learner's σ as it is; the
 learner is off-policy and does not care where the actions came from.
+
+The noise can also fade out as the torso tilts (``Exploration.fade``: full at or below one IMU inclination, none at
+or above a larger one, linear between). Why: on a biped the acting noise, not the gait, throws the robot over — the
+walk-ready OP3 under σ 0.1 of pink noise falls within seconds with a zero mean action — and a fall costs the rest
+of the episode, a get-up and, on hardware, wear. Once the robot tips, more noise teaches nothing but that noise
+fells a tipping robot; taking it away lets the policy's own mean try to catch the fall, so the stored data show
+what the evaluated policy does in exactly the states that decide falls. Exploration where the robot is steady is
+untouched. The gate reads the env's ``info["inclination"]`` (the IMU's estimate, the same number the fall detector
+uses), so it runs unchanged on the real robot; the learner is off-policy and is not told.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import math
+from collections.abc import Mapping
+from typing import Any
 
 import numpy as np
+
+from wildwalk.errors import WildwalkError
 
 
 @dataclasses.dataclass(frozen=True)
@@ -35,17 +49,32 @@ class Exploration:
 
     exponent: float = 0.0
     scale: float = 1.0
+    fade: tuple[float, float] | None = None  # (full at or below, none at or above) the torso's inclination, rad
 
     def __post_init__(self) -> None:
         if isinstance(self.exponent, bool) or not isinstance(self.exponent, int | float) or not 0.0 <= self.exponent <= 2.0:
             raise ValueError(f"noise exponent must be in [0, 2], got {self.exponent!r}")
         if isinstance(self.scale, bool) or not isinstance(self.scale, int | float) or not 0.0 < self.scale <= 4.0:
             raise ValueError(f"noise scale must be in (0, 4] (a multiple of the policy's σ), got {self.scale!r}")
+        if self.fade is not None:
+            lo, hi = self.fade
+            if not (math.isfinite(lo) and math.isfinite(hi) and 0.0 < lo < hi <= math.pi / 2):
+                raise ValueError(f"noise fade must be two inclinations 0 < full < none <= 90 degrees, got {self.fade!r}")
+
+    def gain(self, info: Mapping[str, Any]) -> float:
+        """How much of the acting noise to use on the next step, from the step's ``info`` (1 without a fade)."""
+        if self.fade is None:
+            return 1.0
+        if "inclination" not in info:
+            raise WildwalkError("dmpo.noise_fade_from_deg fades the acting noise by the torso's inclination, and "
+                                "this env does not report info['inclination'] (only the OP3 task does): set it to 0")
+        lo, hi = self.fade
+        return float(min(1.0, max(0.0, (hi - float(info["inclination"])) / (hi - lo))))
 
     def source(self, action_dim: int, rng: np.random.Generator):
         """What the acting policy draws its per-step N(0, 1) from: ``rng`` itself for the paper's noise (so its
         random stream is exactly a plain Gaussian policy's), else a :class:`ColoredNoise` on ``rng``."""
-        if self.exponent == 0.0 and self.scale == 1.0:
+        if self.exponent == 0.0 and self.scale == 1.0 and self.fade is None:
             return rng
         return ColoredNoise(self.exponent, action_dim, rng, scale=self.scale)
 
@@ -65,6 +94,7 @@ class ColoredNoise:
         self.action_dim = int(action_dim)
         self.chunk_steps = int(chunk_steps)
         self._rng = rng
+        self.gain = 1.0  # the actor sets this before each step (Exploration.gain); multiplies the step's noise
         self._chunk = np.zeros((self.action_dim, 0))
         self._t = 0
 
@@ -84,6 +114,6 @@ class ColoredNoise:
             raise ValueError(f"noise is for {self.action_dim} action dimensions, asked for {size}")
         if self._t >= self._chunk.shape[1]:
             self.new_episode()
-        x = self.scale * self._chunk[:, self._t]
+        x = self.scale * self.gain * self._chunk[:, self._t]
         self._t += 1
         return x.astype(dtype).reshape(size)

@@ -46,3 +46,21 @@ def test_the_command_writes_its_json_and_refuses_bad_scales_by_name(nf, tiny_run
     assert "--scales must be numbers >= 0" in capsys.readouterr().err
     assert nf.main(["--run-dir", str(tmp_path / "missing"), "--episodes", "1"]) == 2
     assert "config.json" in capsys.readouterr().err
+
+
+def test_a_fade_probes_each_noisy_scale_twice_and_takes_noise_away_as_the_robot_tilts(nf, tiny_run, tmp_path, capsys):
+    """``--fade FROM,TO``: each scale > 0 gets a second row acting with the noise faded by the IMU's inclination; a
+    fade that ends below the walk-ready OP3's own tilt (about 7°) leaves no noise at all, one far above it all of it."""
+    out = tmp_path / "fade"
+    assert nf.main(["--run-dir", str(tiny_run), "--scales", "1,0", "--fade", "2,5", "--episodes", "1", "--seed", "2",
+                    "--out", str(out)]) == 0
+    rows = json.loads(out.with_suffix(".json").read_text())["rows"]
+    assert [(r["scale"], r["fade_deg"]) for r in rows] == [(1.0, None), (1.0, [2.0, 5.0]), (0.0, None)]
+    assert rows[0]["action_noise_rms"] > 0.02
+    assert rows[1]["action_noise_rms"] < 0.2 * rows[0]["action_noise_rms"]  # tilted past 5°: (almost) no noise
+    far = nf.probe(tiny_run, None, [1.0], episodes=1, seed=2, fade_deg=(60.0, 80.0))["rows"]
+    assert far[1]["action_noise_rms"] == pytest.approx(far[0]["action_noise_rms"], rel=1e-6)  # never tilts that far
+    for bad in ("5,2", "x,3", "3"):
+        with pytest.raises(SystemExit):
+            nf.main(["--run-dir", str(tiny_run), "--fade", bad])
+        assert "--fade must be" in capsys.readouterr().err

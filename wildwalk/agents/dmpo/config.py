@@ -112,6 +112,18 @@ class DMPOConfig:
     exploration_noise_exponent: float = 0.0
     # Below 1 shakes the robot less while it collects data (wildwalk.exploration says why).
     exploration_noise_scale: float = 1.0  # acting noise = this x the policy's std; the learner's std is untouched
+    # The acting noise fades out as the torso tilts (the IMU's inclination, info["inclination"] of the OP3 task):
+    # all of it at or below noise_fade_from_deg, none at or above noise_fade_to_deg, linear between (degrees; the
+    # walk-ready OP3 stands at about 7). Off (0, 0) is the paper's. wildwalk.exploration says why.
+    noise_fade_from_deg: float = 0.0
+    noise_fade_to_deg: float = 0.0
+
+    @property
+    def noise_fade(self) -> tuple[float, float] | None:
+        """The fade as (full, none) inclinations in radians, or None when off."""
+        if self.noise_fade_to_deg == 0:
+            return None
+        return (math.radians(self.noise_fade_from_deg), math.radians(self.noise_fade_to_deg))
 
     def __post_init__(self) -> None:
         for name in ("encoder_channels", "policy_hidden", "critic_hidden"):  # lists from JSON -> tuples
@@ -140,6 +152,13 @@ class DMPOConfig:
         e = self.exploration_noise_scale
         if isinstance(e, bool) or not isinstance(e, (int, float)) or not 0.0 < e <= 4.0:
             raise ConfigError("exploration_noise_scale", e, "a number in (0, 4] (a multiple of the policy's std)")
+        lo, hi = self.noise_fade_from_deg, self.noise_fade_to_deg
+        for name, v in (("noise_fade_from_deg", lo), ("noise_fade_to_deg", hi)):
+            if isinstance(v, bool) or not isinstance(v, (int, float)) or not math.isfinite(v):
+                raise ConfigError(name, v, "a number of degrees")
+        if (lo, hi) != (0, 0) and not 0 < lo < hi <= 90:
+            raise ConfigError("noise_fade_to_deg", hi, f"a number of degrees in (noise_fade_from_deg={lo}, 90], "
+                              "with noise_fade_from_deg > 0 (both 0: no fade)")
         if not 0.0 < self.discount <= 1.0:
             raise ConfigError("discount", self.discount, "a number in (0, 1]")
         if not isinstance(self.num_atoms, int) or self.num_atoms < 2:
