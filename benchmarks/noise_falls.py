@@ -93,12 +93,14 @@ def main(argv=None) -> int:
         parser.error("--episodes must be >= 1")
     fade = None
     if args.fade is not None:
+        from wildwalk.exploration import Exploration
+
         try:
             fade = tuple(float(x) for x in args.fade.split(","))
-        except ValueError:
-            parser.error(f"--fade must be FROM,TO in degrees, got {args.fade!r}")
-        if len(fade) != 2 or not 0 < fade[0] < fade[1] <= 90:
-            parser.error(f"--fade must be FROM,TO degrees with 0 < FROM < TO <= 90, got {args.fade!r}")
+            lo, hi = fade  # two numbers, checked as the actors check them
+            Exploration(fade=(math.radians(lo), math.radians(hi)))
+        except ValueError as exc:
+            parser.error(f"--fade must be FROM,TO degrees with 0 < FROM < TO <= 90, got {args.fade!r} ({exc})")
     from rich.progress import Progress
 
     try:

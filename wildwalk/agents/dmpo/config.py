@@ -93,7 +93,8 @@ class DMPOConfig:
     # members drawn at random (afresh every step) values it lower; the E-step scores each sample with the mean
     # over every member. Why: a single critic's error is as often upward as downward, and MPO improves the policy
     # toward exactly the actions it overrates; on the OP3 those are the risky gaits whose fall is still seconds
-    # away (docs/learning.md: critic calibration). The minimum of two independent estimates prices that risk. Cost: about num_critics times the critic's FLOPs.
+    # away (docs/learning.md: critic calibration). The minimum of two independent estimates prices that risk.
+    # Cost: about num_critics times the critic's FLOPs.
     num_critics: int = 1  # 1 = the paper's single critic
     critic_min_over: int = 2  # members the bootstrap takes its minimum over (REDQ's M; at most num_critics)
     batch_renorm_momentum: float = 0.01  # of the running averages (CrossQ: 0.01)
