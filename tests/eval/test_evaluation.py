@@ -158,3 +158,14 @@ def test_eval_of_a_named_checkpoint_is_that_checkpoint(tiny_run, tmp_path):
     assert newest["per_step_reward_mean"] != named["per_step_reward_mean"]
     with pytest.raises(WildwalkError, match=r"ckpt-0000000042.msgpack does not exist .*ckpt-9999999999"):
         evaluate(run, "nominal", 1, seed=7, checkpoint="ckpt-0000000042.msgpack")
+
+
+def test_the_turn_rate_size_sees_circles_either_way_that_the_signed_mean_cancels():
+    def circling(rate, steps=200, dt=0.05):
+        yaw = np.unwrap(np.arange(steps + 1) * rate * dt)  # past ±π too: the rate must come from unwrapped yaw
+        return Trajectory(xy=np.zeros((steps + 1, 2)), yaw=np.angle(np.exp(1j * yaw)), forward_speed=np.zeros(steps),
+                          wall_contact=np.zeros(steps, bool), reward=np.zeros(steps), fell=False, dt=dt)
+
+    summary = trajectory_summary([circling(0.5), circling(-0.5), circling(0.1)], falls=0)
+    assert summary["turn_rate_mean"] == pytest.approx(0.1 / 3, abs=1e-3)
+    assert summary["turn_rate_abs_mean"] == pytest.approx(1.1 / 3, abs=1e-3)

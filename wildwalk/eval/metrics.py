@@ -130,8 +130,9 @@ class TrajectoryRecorder(gymnasium.Wrapper):
 def trajectory_summary(trajectories: list[Trajectory], falls: int) -> dict[str, Any]:
     """What the eval JSON adds to :func:`~wildwalk.training.evaluation.summarize` on the court: distance walked
     (path length, m), falls per minute of episode time (``falls`` is summarize's count, so both agree), wall
-    contacts (onsets) per episode and per minute, the fraction of steps touching a wall, and the mean yaw rate
-    (rad/s, positive = left), which says on which side a wall tests the policy's reaction (Figure 6); and how many
+    contacts (onsets) per episode and per minute, the fraction of steps touching a wall, the mean yaw rate
+    (rad/s, positive = left), which says on which side a wall tests the policy's reaction (Figure 6), and its size
+    per episode whichever the side (how tightly the policy circles); and how many
     falls came with a wall contact in their last FALL_AT_WALL_WINDOW_S — whether a blind walker falls from walking
     or from meeting the walls it cannot see, which no reward-side number tells apart."""
     if not trajectories:
@@ -149,6 +150,9 @@ def trajectory_summary(trajectories: list[Trajectory], falls: int) -> dict[str, 
         "wall_contacts_per_minute": float(contacts.sum() / minutes) if minutes > 0 else 0.0,
         "wall_contact_fraction": float(sum(int(t.wall_contact.sum()) for t in trajectories) / max(steps, 1)),
         "turn_rate_mean": float(np.mean([t.turn_rate for t in trajectories])),
+        # Per episode, whichever way: a blind walker keeps off walls it cannot see only by circling (the shipped
+        # walker ~0.46 rad/s), and a mirror-symmetric policy may circle either way, which the signed mean hides.
+        "turn_rate_abs_mean": float(np.mean([abs(t.turn_rate) for t in trajectories])),
         "falls_at_wall": int(sum(t.fell_at_wall(FALL_AT_WALL_WINDOW_S) for t in trajectories)),
         "duration_s": float(minutes * 60.0),
     }

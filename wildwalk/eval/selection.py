@@ -24,7 +24,7 @@ NOMINAL = "nominal"
 # per minute of evaluation episodes.
 MAX_FALLS_PER_MIN = 1.0
 ROW_FIELDS = ("env_steps", "sgd_steps", "forward_speed_mean", "falls", "falls_per_min", "falls_at_wall",
-              "episode_length_mean", "episodes")
+              "episode_length_mean", "episodes", "wall_contact_fraction", "turn_rate_abs_mean")
 
 
 def cache_key(context: str, episodes: int, seed: int) -> str:
