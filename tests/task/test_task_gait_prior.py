@@ -32,9 +32,20 @@ def test_off_is_zero_and_each_half_cycle_lifts_one_leg():
 def test_half_a_cycle_later_is_the_mirror_image(phase):
     """What the mirrored transitions assume: mirroring a transition shifts the clock by half a period, so the
     rhythm there must be the mirror of the rhythm here, or a mirrored transition would be a false one."""
-    here = stepping_offsets(phase, 0.25, 0.06, 1.3)
-    there = stepping_offsets(phase + math.pi, 0.25, 0.06, 1.3)
-    assert np.allclose(mirror_joints(here), there, atol=1e-12)
+    for swing in (0.0, 0.12):  # with the stride too
+        here = stepping_offsets(phase, 0.25, 0.06, 1.3, swing)
+        there = stepping_offsets(phase + math.pi, 0.25, 0.06, 1.3, swing)
+        assert np.allclose(mirror_joints(here), there, atol=1e-12)
+
+
+def test_the_stride_swings_the_legs_opposite_ways_a_quarter_period_after_the_lift():
+    lift = stepping_offsets(math.pi / 2, 0.25, 0.06)  # right foot highest: no stride at its peak
+    assert np.allclose(stepping_offsets(math.pi / 2, 0.25, 0.06, swing=0.1), lift, atol=1e-12)
+    stride = stepping_offsets(math.pi, 0.0, 0.0, swing=0.1) - stepping_offsets(math.pi, 0.0, 0.0)
+    assert stride[10] == stride[16] == pytest.approx(0.1) and stride[12] == stride[18] == pytest.approx(-0.1)
+    # the same actuator offset on mirror-image axes: in the left leg's own sense it is the opposite of the right's
+    assert mirror_joints(stride)[10] == pytest.approx(-stride[10])
+    assert np.count_nonzero(stride) == 4  # hips and ankles in pitch only
 
 
 def test_a_rhythm_without_a_clock_is_refused_by_name():
@@ -42,6 +53,8 @@ def test_a_rhythm_without_a_clock_is_refused_by_name():
         TaskConfig(gait_lift=0.25)
     with pytest.raises(ConfigError, match="gait_sway"):
         TaskConfig(clock_period_s=0.6, gait_sway=-0.1)
+    with pytest.raises(ConfigError, match="gait_swing"):
+        TaskConfig(gait_swing=0.1)
     TaskConfig(clock_period_s=0.6, gait_lift=0.25, gait_sway=0.06)  # with one: fine
 
 
@@ -81,3 +94,25 @@ def test_on_the_mujoco_robot_the_feet_follow_the_clock_and_it_stays_up():
     assert np.percentile(np.abs(feet[settled]), 90) > 0.015  # feet really leave the floor, by centimetres
     still, _, fell = _feet_and_clock(TaskConfig(clock_period_s=0.6, reset_mode="teleport"), 100)
     assert not fell and np.percentile(np.abs(still[20:]), 90) < 0.005  # without it, zero actions stand still
+
+
+def _forward_metres(config: TaskConfig, steps: int, seed: int = 0) -> tuple[float, bool]:
+    """How far the zero-action robot gets along its start heading (PRIVILEGED ground truth, for the test only)."""
+    env = gymnasium.make("wildwalk/OP3Court-v0", agent="blind", seed=seed, reset_mode="teleport", config=config)
+    _, info = env.reset(seed=seed)
+    start, yaw, fell = info["eval"]["position"][:2].copy(), info["eval"]["yaw"], False
+    for _ in range(steps):
+        _, _, terminated, truncated, info = env.step(np.zeros(20, np.float32))
+        fell |= terminated
+        if terminated or truncated:
+            break
+    env.close()
+    return float((info["eval"]["position"][:2] - start) @ np.array([np.cos(yaw), np.sin(yaw)])), fell
+
+
+def test_with_a_stride_the_rhythm_walks_forward_on_the_mujoco_robot():
+    rhythm = dict(clock_period_s=0.6, gait_lift=0.25, gait_sway=0.06, reset_mode="teleport")
+    walked, fell = _forward_metres(TaskConfig(**rhythm, gait_swing=0.12), 200)
+    in_place, fell_in_place = _forward_metres(TaskConfig(**rhythm), 200)
+    assert not fell and not fell_in_place  # 10 s, no policy
+    assert walked > in_place + 0.25, (walked, in_place)  # measured 0.75 m against 0.24 m in 10 s

@@ -75,10 +75,13 @@ class TaskConfig:
     # A stepping rhythm under the actions (wildwalk.task.gait_prior): > 0 adds, at the gait clock's phase, a lift
     # of the swing leg (hip pitch by this, knee twice, ankle pitch once; radians) and a sway of the body over the
     # stance foot (hip rolls by gait_sway, ankle rolls by gait_ankle_sway × that) to the policy's targets. Needs the
-    # clock; 0 and 0 (off) are the paper's actions.
+    # clock; 0 and 0 (off) are the paper's actions. gait_swing > 0 adds a stride (hip pitches ∓ this, a quarter
+    # period after the lift; ankle pitches level the soles): the rhythm then walks forward, and the policy modulates
+    # a gait instead of a step in place (PMTG, Iscen et al. 2018).
     gait_lift: float = 0.0
     gait_sway: float = 0.0
     gait_ankle_sway: float = 1.0
+    gait_swing: float = 0.0
 
     # --- resets ---
     reset_mode: str = "standup"  # "standup": reset-free, get up where it fell; "teleport": simulator reset
@@ -130,10 +133,10 @@ class TaskConfig:
             positive(name)
         for name in ("w_velocity", "w_upright", "w_turning", "fall_penalty", "inter_episode_pause_s",
                      "battery_change_s", "clock_period_s", "w_tilt_rate", "w_step", "gait_lift", "gait_sway",
-                     "gait_ankle_sway"):
+                     "gait_ankle_sway", "gait_swing"):
             non_negative(name)
-        if (self.gait_lift > 0 or self.gait_sway > 0) and self.clock_period_s == 0:
-            raise ConfigError("gait_lift", self.gait_lift,
+        if (self.gait_lift > 0 or self.gait_sway > 0 or self.gait_swing > 0) and self.clock_period_s == 0:
+            raise ConfigError("gait_lift" if self.gait_lift > 0 else "gait_swing", max(self.gait_lift, self.gait_swing),
                               "0 without the gait clock (set clock_period_s > 0 for a stepping rhythm)")
         if self.w_step > 0 and self.clock_period_s == 0:
             raise ConfigError("w_step", self.w_step, "0 without the gait clock (set clock_period_s > 0 to pay steps)")

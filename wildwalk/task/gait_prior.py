@@ -28,10 +28,20 @@ import numpy as np
 from wildwalk.robot.joint_limits import NUM_JOINTS
 from wildwalk.robot.motions import lifted, shifted
 
+_L_HIP_PITCH, _L_ANK_PITCH, _R_HIP_PITCH, _R_ANK_PITCH = 10, 12, 16, 18  # actuator order (JOINT_NAMES)
 
-def stepping_offsets(phase: float, lift: float, sway: float, ankle_sway: float = 1.0) -> np.ndarray:
-    """The generator's joint offsets (radians, actuator order) at clock phase ``phase`` (radians)."""
+
+def stepping_offsets(phase: float, lift: float, sway: float, ankle_sway: float = 1.0, swing: float = 0.0) -> np.ndarray:
+    """The generator's joint offsets (radians, actuator order) at clock phase ``phase`` (radians). ``swing`` > 0
+    adds a stride: both hip pitches by −swing · cos φ and both ankle pitches by the opposite, which (the legs'
+    pitch axes being mirror images) swings one leg forward and the other back, a quarter period after the lift,
+    so the lifted foot lands ahead; the ankles keep the soles level."""
     s = float(np.sin(phase))
     out = shifted(np.zeros(NUM_JOINTS), sway * s, ankle_sway)
     out = lifted(out, "right", lift * max(0.0, s))
-    return lifted(out, "left", lift * max(0.0, -s))
+    out = lifted(out, "left", lift * max(0.0, -s))
+    if swing:
+        c = swing * float(np.cos(phase))
+        out[[_L_HIP_PITCH, _R_HIP_PITCH]] -= c
+        out[[_L_ANK_PITCH, _R_ANK_PITCH]] += c
+    return out

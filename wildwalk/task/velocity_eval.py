@@ -60,14 +60,9 @@ def scripted_walk(t: float, freq: float = 2.0, sway: float = 0.08, lift: float =
     rolls shifts the weight, the unloaded leg folds (hip, knee, ankle) to lift its foot, and both hips swing a
     quarter period out of phase with the sway so the lifted foot moves forward."""
     p = 2 * math.pi * freq * t
-    # the stepping rhythm of the gait prior, half a cycle on and with the sway's hip and ankle rolls opposed
-    q = np.array(WALK_READY) + stepping_offsets(p + math.pi, lift, -sway, ankle_sway=-1.0)
-    s = swing * math.sin(p - math.pi / 2)
-    q[L_HIP_PITCH] -= s
-    q[R_HIP_PITCH] -= s
-    q[L_ANK_PITCH] += s
-    q[R_ANK_PITCH] += s
-    return clip(q)
+    # the stepping rhythm of the gait prior, half a cycle on and with the sway's hip and ankle rolls opposed; its
+    # stride a quarter period out of phase with the sway (cos of the prior's phase = sin(p − π/2))
+    return clip(np.array(WALK_READY) + stepping_offsets(p + math.pi, lift, -sway, ankle_sway=-1.0, swing=swing))
 
 
 def measure_walk(seconds: float = 10.0, seed: int = 0, warmup_s: float = 1.0) -> dict[str, Any]:
