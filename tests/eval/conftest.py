@@ -14,7 +14,10 @@ from wildwalk.cli import main
 TINY_RUN = ["--agent", "blind", "--steps", "200", "--actors", "2", "--runner", "inline", "--seed", "3", "--quiet",
             "--min-replay-steps", "40", "--actors-wait", "true", "--policy-hidden", "16,16",
             "--critic-hidden", "16,16", "--num-atoms", "11", "--num-samples", "4", "--batch-size", "16",
-            "--eval-every-steps", "40", "--task-max-episode-steps", "40", "--log-every-s", "1"]
+            "--eval-every-steps", "40", "--task-max-episode-steps", "40", "--log-every-s", "1",
+            # one checkpoint, at exit, however slow the machine: checkpoints by time (every 300 s by default) fall
+            # where the load puts them, and the tests name the run's one checkpoint
+            "--checkpoint-interval-s", "1e9"]
 
 
 @pytest.fixture(scope="session")
