@@ -115,4 +115,4 @@ def test_with_a_stride_the_rhythm_walks_forward_on_the_mujoco_robot():
     walked, fell = _forward_metres(TaskConfig(**rhythm, gait_swing=0.12), 200)
     in_place, fell_in_place = _forward_metres(TaskConfig(**rhythm), 200)
     assert not fell and not fell_in_place  # 10 s, no policy
-    assert walked > in_place + 0.25, (walked, in_place)  # measured 0.75 m against 0.24 m in 10 s
+    assert walked > in_place + 0.25, (walked, in_place)  # measured 0.87 m against 0.23 m in 10 s
