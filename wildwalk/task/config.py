@@ -135,8 +135,9 @@ class TaskConfig:
                      "battery_change_s", "clock_period_s", "w_tilt_rate", "w_step", "gait_lift", "gait_sway",
                      "gait_ankle_sway", "gait_swing"):
             non_negative(name)
-        if (self.gait_lift > 0 or self.gait_sway > 0 or self.gait_swing > 0) and self.clock_period_s == 0:
-            raise ConfigError("gait_lift" if self.gait_lift > 0 else "gait_swing", max(self.gait_lift, self.gait_swing),
+        rhythm = next((n for n in ("gait_lift", "gait_sway", "gait_swing") if getattr(self, n) > 0), None)
+        if rhythm is not None and self.clock_period_s == 0:
+            raise ConfigError(rhythm, getattr(self, rhythm),
                               "0 without the gait clock (set clock_period_s > 0 for a stepping rhythm)")
         if self.w_step > 0 and self.clock_period_s == 0:
             raise ConfigError("w_step", self.w_step, "0 without the gait clock (set clock_period_s > 0 to pay steps)")

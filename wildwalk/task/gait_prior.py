@@ -25,10 +25,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from wildwalk.robot.joint_limits import NUM_JOINTS
+from wildwalk.robot.joint_limits import JOINT_NAMES, NUM_JOINTS
 from wildwalk.robot.motions import lifted, shifted
 
-_L_HIP_PITCH, _L_ANK_PITCH, _R_HIP_PITCH, _R_ANK_PITCH = 10, 12, 16, 18  # actuator order (JOINT_NAMES)
+_HIP_PITCHES = [JOINT_NAMES.index(n) for n in ("l_hip_pitch", "r_hip_pitch")]
+_ANKLE_PITCHES = [JOINT_NAMES.index(n) for n in ("l_ank_pitch", "r_ank_pitch")]
 
 
 def stepping_offsets(phase: float, lift: float, sway: float, ankle_sway: float = 1.0, swing: float = 0.0) -> np.ndarray:
@@ -42,6 +43,6 @@ def stepping_offsets(phase: float, lift: float, sway: float, ankle_sway: float =
     out = lifted(out, "left", lift * max(0.0, -s))
     if swing:
         c = swing * float(np.cos(phase))
-        out[[_L_HIP_PITCH, _R_HIP_PITCH]] -= c
-        out[[_L_ANK_PITCH, _R_ANK_PITCH]] += c
+        out[_HIP_PITCHES] -= c
+        out[_ANKLE_PITCHES] += c
     return out
