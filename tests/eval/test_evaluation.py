@@ -11,7 +11,7 @@ import pytest
 from wildwalk.builders import build_env
 from wildwalk.cli import main
 from wildwalk.config import RunConfig
-from wildwalk.eval.contexts import EVAL_CONTEXTS, WALL_OFFSET, turning_side, wall_reaction_start
+from wildwalk.eval.contexts import EVAL_CONTEXTS, TABLE2_CONTEXTS, WALL_OFFSET, turning_side, wall_reaction_start
 from wildwalk.eval.evaluate import evaluate
 from wildwalk.eval.metrics import Trajectory, TrajectoryRecorder, read_trajectories, trajectory_summary
 from wildwalk.eval.table import COLUMNS, cell
@@ -109,7 +109,8 @@ def test_all_contexts_writes_table2_matching_the_eval_json(tiny_run, capsys):
     table = json.loads((tiny_run / "eval" / "table2.json").read_text())
     markdown = (tiny_run / "eval" / "table2.md").read_text()
     assert printed == table
-    assert [row["context"] for row in table["rows"]] == list(EVAL_CONTEXTS)
+    assert [row["context"] for row in table["rows"]] == list(TABLE2_CONTEXTS)
+    assert set(EVAL_CONTEXTS) - set(TABLE2_CONTEXTS) == {"open"}  # the diagnostic is not a row of the paper's table
     for row in table["rows"]:
         summary = json.loads((tiny_run / "eval" / row["source"]).read_text())
         assert summary["context"] == row["context"] and summary["episodes"] == 2

@@ -66,6 +66,28 @@ def test_select_evaluates_the_chosen_points_once_and_marks_the_best(run_with_che
     assert plot_checkpoints(tmp_path / "no-run", tmp_path / "none.png") is None and not (tmp_path / "none.png").exists()
 
 
+def test_a_selection_keeps_rows_another_process_cached_meanwhile(run_with_checkpoints):
+    """Two selections of one run at once (an evaluation loop and a report, two contexts): each row is added to the
+    file as it is now, so what the other wrote after this one started survives this one's writes."""
+    from wildwalk.eval.selection import evaluate_checkpoints
+
+    run = run_with_checkpoints
+    cache = run / CACHE_FILE
+    foreign = {"checkpoint-elsewhere.msgpack": {"env_steps": 1, "forward_speed_mean": 0.5, "falls_per_min": 0.0}}
+
+    def meanwhile(name, row):  # after this selection's first row: another process caches one of its own
+        if "open/3@6" not in json.loads(cache.read_text()):
+            on_disk = json.loads(cache.read_text())
+            on_disk["open/3@6"] = foreign
+            cache.write_text(json.dumps(on_disk))
+
+    rows = evaluate_checkpoints(run, episodes=1, seed=6, every=100, on_result=meanwhile)
+    assert len(rows) == 2  # two rows written after the other process's: neither dropped it
+    on_disk = json.loads(cache.read_text())
+    assert on_disk["open/3@6"] == foreign
+    assert sorted(r["checkpoint"] for r in rows) == sorted(on_disk["1@6"])
+
+
 def test_export_writes_the_chosen_checkpoint_and_refuses_a_mismatched_evaluation(run_with_checkpoints, tmp_path,
                                                                                  capsys):
     run = run_with_checkpoints

@@ -166,6 +166,24 @@ def test_contexts_change_what_they_should():
         worn.close()
 
 
+def test_open_floor_has_the_walls_far_and_starts_where_the_court_would_be():
+    """The "open" context: walls 8 m farther out on every side, random starts inside the location's own court
+    (so its evaluations start as nominal ones do, with no wall near)."""
+    nominal = SimOP3(SimConfig(camera=False), seed=2)
+    open_floor = SimOP3(SimConfig(camera=False, context="open"), seed=2)
+    try:
+        court, far = nominal.world.layout, open_floor.world.layout
+        assert (far.half_x, far.half_y) == (court.half_x + 8.0, court.half_y + 8.0)
+        for _ in range(12):
+            open_floor.new_episode(teleport=True)
+            xy = open_floor.true_pose()[0][:2]
+            assert court.inside(xy, margin=open_floor.config.start_margin - 0.05)  # where a nominal start lies
+            assert min(far.half_x - abs(xy[0]), far.half_y - abs(xy[1])) > 8.0  # every wall > 8 m away
+    finally:
+        nominal.close()
+        open_floor.close()
+
+
 def test_views_render(robot):
     top = robot.render_top_down(128)
     third = robot.render_third_person(160, 120)

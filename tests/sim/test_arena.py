@@ -29,11 +29,12 @@ def _textures(world):
 
 def test_every_location_and_context_builds(worlds):
     assert len(LOCATIONS) >= 4 and {"lab", "home"} <= set(LOCATIONS)
-    assert set(CONTEXTS) == {"nominal", "extra-wall", "black-floor", "robot3", "loose-knee"}
+    assert set(CONTEXTS) == {"nominal", "extra-wall", "black-floor", "robot3", "loose-knee", "open"}
     for (loc, ctx), world in worlds.items():
         assert world.model.nu == 20
         sx, sy = LOCATIONS[loc].court_size
-        assert (2 * world.layout.half_x, 2 * world.layout.half_y) == (sx, sy)
+        away = 2 * CONTEXTS[ctx].walls_away  # the open floor's walls are farther out, the others' on the court
+        assert (2 * world.layout.half_x, 2 * world.layout.half_y) == (sx + away, sy + away)
         assert len(world.wall_geoms) == (5 if ctx == "extra-wall" else 4)
 
 

@@ -14,7 +14,7 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
     add_policy_source(parser, "evaluate")
     parser.add_argument("--context", default=None,
                         help="evaluation context of the OP3 court: nominal | extra-wall | black-floor | robot3 | "
-             "wall-reaction | wall-reaction-open (default: the run's training context). A named context is "
+             "wall-reaction | wall-reaction-open | open (default: the run's training context). A named context is "
              "evaluated on that context's robot, without the run's calibrated simulator settings (kp_scale ... "
              "joint_offsets); the default evaluates in the run's own training simulator, calibration included")
     parser.add_argument("--episodes", type=int, default=3, help="evaluation episodes (default: 3)")

@@ -39,6 +39,7 @@ class EvalContext:
     label: str
     wall_reaction: bool = False
     removed_wall: bool = False
+    in_table: bool = True  # a row of Table 2 (the paper's contexts); False: a diagnostic evaluated on request only
 
 
 EVAL_CONTEXTS: dict[str, EvalContext] = {
@@ -51,8 +52,11 @@ EVAL_CONTEXTS: dict[str, EvalContext] = {
         EvalContext("wall-reaction", "extra-wall", "Wall reaction: wall present", wall_reaction=True),
         EvalContext("wall-reaction-open", "nominal", "Wall reaction: wall removed", wall_reaction=True,
                     removed_wall=True),
+        EvalContext("open", "open", "Open floor (walls 8 m farther out)", in_table=False),
     )
 }  # fmt: skip
+# The contexts of Table 2 (``wildwalk eval --all-contexts``, the run report), in its row order.
+TABLE2_CONTEXTS: tuple[str, ...] = tuple(name for name, c in EVAL_CONTEXTS.items() if c.in_table)
 
 
 def get_eval_context(name: str) -> EvalContext:
@@ -102,10 +106,13 @@ def nominal_turn_rate(run_dir: Path) -> float | None:
 def court_geometry(config, context: EvalContext) -> dict[str, Any]:
     """Walls to draw for ``context`` (from the arena's layout): court half sizes, the extra wall if present, and
     the removed wall of ``wall-reaction-open`` (drawn as a marker where it would be)."""
-    layout = _extra_wall_layout(config)
-    wall = [list(p) for p in layout.extra_wall]
+    from wildwalk.sim.arena import make_layout
+    from wildwalk.sim.locations import get_context, get_location
+
+    court = make_layout(get_location(run_location(config)), get_context(context.sim_context), config.sim.court_size)
+    wall = [list(p) for p in _extra_wall_layout(config).extra_wall]
     sim_has_wall = context.sim_context == "extra-wall"
-    return {"half_x": layout.half_x, "half_y": layout.half_y, "extra_wall": wall if sim_has_wall else None,
+    return {"half_x": court.half_x, "half_y": court.half_y, "extra_wall": wall if sim_has_wall else None,
             "removed_wall": wall if context.removed_wall else None}
 
 

@@ -17,7 +17,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from wildwalk.eval.contexts import EVAL_CONTEXTS
+from wildwalk.eval.contexts import TABLE2_CONTEXTS
 from wildwalk.eval.table import COLUMNS, cell, latest_summaries, write_table
 
 STYLE = """body{font-family:system-ui,sans-serif;max-width:1200px;margin:2em auto;padding:0 1em;color:#222}
@@ -55,7 +55,7 @@ def ensure_evaluations(run_dir: Path, episodes: int, seed: int) -> None:
     from wildwalk.eval.evaluate import evaluate  # the simulator and JAX load only now
 
     done = latest_summaries(run_dir)
-    for name in EVAL_CONTEXTS:
+    for name in TABLE2_CONTEXTS:
         if name not in done:
             evaluate(run_dir, name, episodes, seed)
 

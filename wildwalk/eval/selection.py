@@ -59,21 +59,39 @@ def evaluate_checkpoints(run_dir: Path, episodes: int, seed: int, every: int = 0
     from wildwalk.eval.evaluate import evaluate
 
     run_dir = Path(run_dir)
-    cache_path = run_dir / CACHE_FILE
-    cache = json.loads(cache_path.read_text()) if cache_path.exists() else {}
-    done = cache.setdefault(cache_key(context, episodes, seed), {})
+    key = cache_key(context, episodes, seed)
+    done = _read_cache(run_dir).get(key, {})
     names = selected_checkpoints(run_dir, every)
     for name in names:
         if name in done:
             continue
         summary = evaluate(run_dir, context, episodes, seed, checkpoint=name)
-        done[name] = {k: summary.get(k) for k in ROW_FIELDS if k != "falls_per_min"}
-        done[name]["falls_per_min"] = summary.get("falls_per_minute")  # the court's; other envs have none
-        atomic_write(cache_path, (json.dumps(cache, indent=2, sort_keys=True) + "\n").encode())
+        row = {k: summary.get(k) for k in ROW_FIELDS if k != "falls_per_min"}
+        row["falls_per_min"] = summary.get("falls_per_minute")  # the court's; other envs have none
+        done = _store_row(run_dir, key, name, row)
         if on_result is not None:
-            on_result(name, done[name])
+            on_result(name, row)
     rows = [{"checkpoint": name, **done[name]} for name in names if name in done]
     return sorted(rows, key=lambda r: r["env_steps"] or 0)
+
+
+def _read_cache(run_dir: Path) -> dict:
+    path = run_dir / CACHE_FILE
+    return json.loads(path.read_text()) if path.exists() else {}
+
+
+def _store_row(run_dir: Path, key: str, name: str, row: dict) -> dict:
+    """Add one row to the cache file and return the rows now cached under ``key``. The file is read again under an
+    exclusive lock first: several evaluations of one run may go on at once (a report beside an evaluation loop, or
+    another context's selection), and writing back what this process read at its start would drop their rows."""
+    import fcntl
+
+    with open(run_dir / (CACHE_FILE + ".lock"), "w") as lock:
+        fcntl.flock(lock, fcntl.LOCK_EX)
+        cache = _read_cache(run_dir)
+        cache.setdefault(key, {})[name] = row
+        atomic_write(run_dir / CACHE_FILE, (json.dumps(cache, indent=2, sort_keys=True) + "\n").encode())
+    return cache[key]
 
 
 def best_checkpoint(rows: list[dict], max_falls_per_min: float = MAX_FALLS_PER_MIN) -> dict | None:

@@ -11,7 +11,7 @@ import json
 from pathlib import Path
 from typing import Any
 
-from wildwalk.eval.contexts import EVAL_CONTEXTS
+from wildwalk.eval.contexts import EVAL_CONTEXTS, TABLE2_CONTEXTS
 
 # (summary key, column title, decimals); "±" columns use <key>_mean and <key>_std
 COLUMNS: tuple[tuple[str, str, int], ...] = (
@@ -82,6 +82,6 @@ def evaluate_all_contexts(run_dir: Path, episodes: int, seed: int) -> dict[str, 
     """``wildwalk eval`` in every context, ``nominal`` first (its turning bias places the wall-reaction wall)."""
     from wildwalk.eval.evaluate import evaluate  # the simulator and JAX load only now
 
-    for name in EVAL_CONTEXTS:
+    for name in TABLE2_CONTEXTS:
         evaluate(Path(run_dir), name, episodes, seed)
     return write_table(Path(run_dir))[2]

@@ -417,7 +417,8 @@ class SimOP3:
         return float(np.min(d.geom_xpos[geom][2] + corners @ d.geom_xmat[geom].reshape(3, 3).T[:, 2]))
 
     def _random_start(self) -> tuple[np.ndarray, float]:
-        layout, margin = self.world.layout, self.config.start_margin
+        # Starts keep to the court the walls would bound without the context's walls_away (the "open" context).
+        layout, margin = self.world.layout, self.config.start_margin + self.world.context.walls_away
         if self.config.start_pose is not None:  # a fixed evaluation start (SimConfig.start_pose)
             x, y, heading = (float(v) for v in self.config.start_pose)
             xy = np.array([x, y])

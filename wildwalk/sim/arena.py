@@ -137,6 +137,7 @@ def _inner_faces(layout: Layout) -> list[tuple[str, np.ndarray, np.ndarray, tupl
 
 def make_layout(location: Location, context: Context, court_size: tuple[float, float] | None) -> Layout:
     sx, sy = court_size or location.court_size
+    sx, sy = sx + 2 * context.walls_away, sy + 2 * context.walls_away
     extra = None
     if context.extra_wall:
         # From the middle of the +y wall to the court centre: a robot circling the court (as the paper's policies

@@ -127,6 +127,11 @@ class Context:
     extra_wall: bool = False  # one more wall inside the court, where a walking robot meets it (paper Fig. 3)
     black_floor: bool = False  # the floor is black, whatever the location draws (paper Table 2)
     robot: RobotVariant = RobotVariant()
+    # The court's walls this many metres farther out on every side, while random starts stay inside the location's
+    # own court: the same starts with no wall within reach for tens of seconds of walking. Why: a blind robot cannot
+    # see the walls, and most falls of its faster gaits happen there; evaluating the same policy with the walls
+    # away tells how much of its falling is the gait's own and how much the walls' (docs/learning.md, session 31).
+    walls_away: float = 0.0
 
 
 CONTEXTS: dict[str, Context] = {
@@ -140,6 +145,8 @@ CONTEXTS: dict[str, Context] = {
         # A robot whose left knee has worked loose: 0.05 rad (about 3 degrees) of free play either side of the
         # servo's target, everything else nominal (wildwalk health must find that knee, and only it).
         Context("loose-knee", robot=RobotVariant(backlash=(("l_knee", 0.05),))),
+        # The lab's 4 x 4 m court becomes 20 x 20 m (the largest court the simulator accepts), starts as nominal.
+        Context("open", walls_away=8.0),
     )
 }  # fmt: skip
 
