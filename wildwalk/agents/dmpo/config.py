@@ -44,6 +44,13 @@ class DMPOConfig:
     init_alpha_mean: float = 10.0
     init_alpha_stddev: float = 1000.0
     min_dual_param: float = -18.0  # duals are softplus(x) + 1e-8 with x floored here: they never collapse to 0
+    # Which bootstrap states o' the policy is improved at. True (Acme's MPO, the paper's): all of them. False: not
+    # at terminal ones (the batch's discount is 0 there). Why it can matter: a terminal o' of a legged robot is a
+    # fall, and the critic is never fitted at a fallen state (no action is taken there), so the E-step's scores
+    # there are whatever the network extrapolates, and the M-step still pulls the policy's shared weights toward
+    # them. With the n-step return every episode's last n transitions end in its terminal state: in a run whose
+    # early episodes last a few seconds that is a fifth of each batch.
+    improve_at_terminal: bool = True
 
     # --- how the learner runs (not the algorithm: the same updates either way) ------------------------------------
     # SGD steps per jit-compiled call (a lax.scan over pre-sampled batches): Python, dispatch and host-to-device

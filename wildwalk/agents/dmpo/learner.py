@@ -211,19 +211,21 @@ def dmpo_losses(
         critic_loss, _ = L.categorical_critic_loss(logits, batch.reward, batch.discount, bootstrap_probs, support)
         critic_loss_metric = critic_loss
 
-    # 3. Policy: E-step (temperature duals), M-step (decoupled per-dimension KL).
+    # 3. Policy: E-step (temperature duals), M-step (decoupled per-dimension KL), at the states o' chosen by
+    #    config.improve_at_terminal (None: every one).
+    improved = None if config.improve_at_terminal else (batch.discount > 0).astype(jnp.float32)
     temperature = L.softplus_dual(duals["temperature"])
-    weights, temperature_loss = L.temperature_dual_loss(next_q, config.epsilon, temperature)
-    kl_nonparametric = L.nonparametric_kl(weights)
+    weights, temperature_loss = L.temperature_dual_loss(next_q, config.epsilon, temperature, improved)
+    kl_nonparametric = L.nonparametric_kl(weights, improved)
     penalty_temperature = L.softplus_dual(duals["penalty_temperature"])
     if config.action_penalization:
         p_weights, p_loss = L.temperature_dual_loss(L.action_penalty_cost(actions, reach), config.epsilon_penalty,
-                                                    penalty_temperature)
+                                                    penalty_temperature, improved)
         weights, temperature_loss = weights + p_weights, temperature_loss + p_loss
     alpha_mean, alpha_std = L.softplus_dual(duals["alpha_mean"]), L.softplus_dual(duals["alpha_std"])
     o_mean, o_std = pol.apply(params["policy"], policy_features)
     m = L.decoupled_mstep_loss(o_mean, o_std, sg(t_mean), sg(t_std), sg(actions), weights, alpha_mean, alpha_std,
-                               config.epsilon_mean, config.epsilon_stddev)
+                               config.epsilon_mean, config.epsilon_stddev, improved)
 
     q = jnp.sum(jax.nn.softmax(logits, axis=-1) * support, axis=-1)  # (B,), or (C, B) with an ensemble
     spread = {}
@@ -252,6 +254,7 @@ def dmpo_losses(
         "q_mean": jnp.mean(q),
         "q_min": jnp.min(q),
         "q_max": jnp.max(q),
+        "terminal_fraction": jnp.mean((batch.discount == 0).astype(jnp.float32)),
     }
     # m.loss holds the weighted ML, the KL penalties (policy gradient only) and the α duals (dual gradient only).
     return {"critic": critic_loss, "policy": m.loss, "dual": temperature_loss}, metrics, new_batch_stats

@@ -66,7 +66,18 @@ def categorical_critic_loss(
 # --- policy improvement: MPO E-step --------------------------------------------------------------------------
 
 
-def temperature_dual_loss(q: jax.Array, epsilon: float, temperature: jax.Array) -> tuple[jax.Array, jax.Array]:
+def state_mean(x: jax.Array, state_mask: jax.Array | None = None, axis: int = -1) -> jax.Array:
+    """Mean over the batch's states (``axis`` of x), over only those with mask 1 when a (B,) mask is given. A
+    batch with no state left gives 0, not NaN: nothing to improve there, so no update either."""
+    if state_mask is None:
+        return jnp.mean(x, axis=axis)
+    states_first = jnp.moveaxis(x, axis, 0)
+    mask = state_mask.reshape((-1,) + (1,) * (states_first.ndim - 1))
+    return jnp.sum(states_first * mask, axis=0) / jnp.maximum(jnp.sum(state_mask), 1.0)
+
+
+def temperature_dual_loss(q: jax.Array, epsilon: float, temperature: jax.Array,
+                          state_mask: jax.Array | None = None) -> tuple[jax.Array, jax.Array]:
     """E-step: non-parametric weights q(a|s) ∝ π_target(a|s) exp(Q(s,a)/η) and the dual of η.
 
     With actions sampled from π_target, the weights are a softmax of Q/η over the N samples. η minimises
@@ -74,19 +85,20 @@ def temperature_dual_loss(q: jax.Array, epsilon: float, temperature: jax.Array) 
     whose derivative is ε − mean_s KL(q(·|s) || uniform): at the optimum the weights are exactly ε away (in KL)
     from the target policy's samples.
 
-    q: (N, B). Returns (weights (N, B) without gradient, dual loss g(η)).
+    q: (N, B); state_mask: (B,) 1 for the states whose policy is improved (None: all). Returns (weights (N, B)
+    without gradient, dual loss g(η)).
     """
     tempered = q / temperature
     weights = jax.lax.stop_gradient(jax.nn.softmax(tempered, axis=0))
     log_mean_exp = jax.nn.logsumexp(tempered, axis=0) - jnp.log(q.shape[0])
-    loss = temperature * (epsilon + jnp.mean(log_mean_exp))
+    loss = temperature * (epsilon + state_mean(log_mean_exp, state_mask))
     return weights, loss
 
 
-def nonparametric_kl(weights: jax.Array) -> jax.Array:
-    """Realised KL(q(·|s) || uniform over the N samples), mean over states; compare with ε."""
+def nonparametric_kl(weights: jax.Array, state_mask: jax.Array | None = None) -> jax.Array:
+    """Realised KL(q(·|s) || uniform over the N samples), mean over the (masked) states; compare with ε."""
     n = weights.shape[0]
-    return jnp.mean(jnp.sum(weights * jnp.log(n * weights + MPO_FLOAT_EPSILON), axis=0))
+    return state_mean(jnp.sum(weights * jnp.log(n * weights + MPO_FLOAT_EPSILON), axis=0), state_mask)
 
 
 def action_penalty_cost(actions: jax.Array, reach: jax.Array | float = 1.0) -> jax.Array:
@@ -132,6 +144,7 @@ def decoupled_mstep_loss(
     alpha_std: jax.Array,  # (A,)
     epsilon_mean: float,
     epsilon_std: float,
+    state_mask: jax.Array | None = None,  # (B,): 1 for the states whose policy is improved (None: all)
 ) -> MStepOutputs:
     """Weighted maximum likelihood, fitting the mean and the std separately (MPO's decoupled update).
 
@@ -142,10 +155,11 @@ def decoupled_mstep_loss(
     """
     logp_mean = gaussian_log_prob(actions, online_mean[None], target_std[None])  # (N, B)
     logp_std = gaussian_log_prob(actions, target_mean[None], online_std[None])
-    policy_loss = -jnp.mean(jnp.sum(weights * logp_mean, axis=0)) - jnp.mean(jnp.sum(weights * logp_std, axis=0))
+    policy_loss = (-state_mean(jnp.sum(weights * logp_mean, axis=0), state_mask)
+                   - state_mean(jnp.sum(weights * logp_std, axis=0), state_mask))
 
-    kl_mean = jnp.mean(kl_mean_per_dim(target_mean, target_std, online_mean), axis=0)  # (A,)
-    kl_std = jnp.mean(kl_std_per_dim(target_std, online_std), axis=0)  # (A,)
+    kl_mean = state_mean(kl_mean_per_dim(target_mean, target_std, online_mean), state_mask, axis=0)  # (A,)
+    kl_std = state_mean(kl_std_per_dim(target_std, online_std), state_mask, axis=0)  # (A,)
     sg = jax.lax.stop_gradient
     penalty = jnp.sum(sg(alpha_mean) * kl_mean) + jnp.sum(sg(alpha_std) * kl_std)
     dual = jnp.sum(alpha_mean * (epsilon_mean - sg(kl_mean))) + jnp.sum(alpha_std * (epsilon_std - sg(kl_std)))
