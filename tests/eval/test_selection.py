@@ -115,3 +115,30 @@ def test_export_writes_the_chosen_checkpoint_and_refuses_a_mismatched_evaluation
     for key in ("forward_speed_mean", "steps", "falls", "episode_return_mean"):
         assert again[key] == evaluation[key], key
 
+
+
+def test_open_vs_nominal_evaluates_only_the_fast_checkpoints_with_the_walls_away(run_with_checkpoints, tmp_path,
+                                                                                  capsys):
+    """benchmarks/open_vs_nominal.py: the checkpoints past the speed bar in the cached nominal rows, and only
+    those, are evaluated in `open` on the same episodes and seed, cached there, and tabled beside their nominal
+    rows."""
+    from tests.script_loader import load_script
+    from wildwalk.eval.selection import cached_rows
+
+    run = run_with_checkpoints
+    assert main(["eval", "--run-dir", str(run), "--select", "--every", "100", "--episodes", "1", "--seed", "6"]) == 0
+    nominal = cached_rows(run, "nominal", 1, 6)
+    assert len(nominal) == 2
+    bar = max(r["forward_speed_mean"] for r in nominal.values())  # only the faster one passes
+    script = load_script("benchmarks/open_vs_nominal.py", "open_vs_nominal")
+    out = tmp_path / "ovn"
+    assert script.main([str(run), "--min-speed", str(bar), "--episodes", "1", "--seed", "6", "--out", str(out)]) == 0
+    table = json.loads(out.with_suffix(".json").read_text())
+    fastest = max(nominal, key=lambda n: nominal[n]["forward_speed_mean"])
+    assert [r["checkpoint"] for r in table["rows"]] == [fastest]
+    assert set(cached_rows(run, "open", 1, 6)) == {fastest}
+    row = table["rows"][0]
+    assert row["nominal"]["forward_speed_mean"] == nominal[fastest]["forward_speed_mean"]
+    assert row["open"] == {k: cached_rows(run, "open", 1, 6)[fastest][k]
+                           for k in ("forward_speed_mean", "falls_per_min", "falls")}
+    assert "walls away" in out.with_suffix(".md").read_text()

@@ -51,17 +51,18 @@ def selected_checkpoints(run_dir: Path, every: int = 0) -> list[str]:
 
 
 def evaluate_checkpoints(run_dir: Path, episodes: int, seed: int, every: int = 0, context: str = NOMINAL,
-                         on_result: Callable[[str, dict], None] | None = None) -> list[dict]:
+                         on_result: Callable[[str, dict], None] | None = None,
+                         names: list[str] | None = None) -> list[dict]:
     """Rows {"checkpoint", env_steps, sgd_steps, forward_speed_mean, falls, falls_per_min, ...} of the selected
-    checkpoints, by env steps; those not in the cache are evaluated now (``on_result`` hears of each) and cached
-    one by one, so an interrupted selection keeps what it measured. Cached rows of other checkpoints stay in the
-    file but are not returned: a row outside the selection never decides anything."""
+    checkpoints (``names``, or by ``every``), by env steps; those not in the cache are evaluated now (``on_result``
+    hears of each) and cached one by one, so an interrupted selection keeps what it measured. Cached rows of other
+    checkpoints stay in the file but are not returned: a row outside the selection never decides anything."""
     from wildwalk.eval.evaluate import evaluate
 
     run_dir = Path(run_dir)
     key = cache_key(context, episodes, seed)
     done = _read_cache(run_dir).get(key, {})
-    names = selected_checkpoints(run_dir, every)
+    names = selected_checkpoints(run_dir, every) if names is None else list(names)
     for name in names:
         if name in done:
             continue
@@ -73,6 +74,11 @@ def evaluate_checkpoints(run_dir: Path, episodes: int, seed: int, every: int = 0
             on_result(name, row)
     rows = [{"checkpoint": name, **done[name]} for name in names if name in done]
     return sorted(rows, key=lambda r: r["env_steps"] or 0)
+
+
+def cached_rows(run_dir: Path, context: str, episodes: int, seed: int) -> dict[str, dict]:
+    """The rows cached for one context, episodes and seed, by checkpoint name (nothing is evaluated)."""
+    return _read_cache(Path(run_dir)).get(cache_key(context, episodes, seed), {})
 
 
 def _read_cache(run_dir: Path) -> dict:
