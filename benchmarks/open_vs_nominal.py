@@ -19,12 +19,12 @@ import json
 import sys
 from pathlib import Path
 
-from wildwalk.eval.selection import cached_rows, evaluate_checkpoints
+from wildwalk.eval.selection import NOMINAL, cached_rows, evaluate_checkpoints
 
 
 def fast_checkpoints(run_dir: Path, episodes: int, seed: int, min_speed: float) -> dict[str, dict]:
     """The cached nominal rows of ``run_dir`` walking at least ``min_speed``, by checkpoint name."""
-    nominal = cached_rows(run_dir, "nominal", episodes, seed)
+    nominal = cached_rows(run_dir, NOMINAL, episodes, seed)
     return {name: row for name, row in nominal.items() if (row.get("forward_speed_mean") or 0.0) >= min_speed}
 
 

@@ -65,12 +65,13 @@ def get_eval_context(name: str) -> EvalContext:
     return EVAL_CONTEXTS[name]
 
 
-def _extra_wall_layout(config):
-    """The court layout of this run's location *with* the extra wall (for the start pose and for figures)."""
+def _court_layout(config, sim_context: str = "extra-wall"):
+    """The court layout of this run's location in a simulator context; by default *with* the extra wall (for the
+    start pose and for figures)."""
     from wildwalk.sim.arena import make_layout
     from wildwalk.sim.locations import get_context, get_location
 
-    return make_layout(get_location(run_location(config)), get_context("extra-wall"), config.sim.court_size)
+    return make_layout(get_location(run_location(config)), get_context(sim_context), config.sim.court_size)
 
 
 def wall_reaction_start(layout, side: str) -> tuple[float, float, float]:
@@ -106,11 +107,8 @@ def nominal_turn_rate(run_dir: Path) -> float | None:
 def court_geometry(config, context: EvalContext) -> dict[str, Any]:
     """Walls to draw for ``context`` (from the arena's layout): court half sizes, the extra wall if present, and
     the removed wall of ``wall-reaction-open`` (drawn as a marker where it would be)."""
-    from wildwalk.sim.arena import make_layout
-    from wildwalk.sim.locations import get_context, get_location
-
-    court = make_layout(get_location(run_location(config)), get_context(context.sim_context), config.sim.court_size)
-    wall = [list(p) for p in _extra_wall_layout(config).extra_wall]
+    court = _court_layout(config, context.sim_context)
+    wall = [list(p) for p in _court_layout(config).extra_wall]
     sim_has_wall = context.sim_context == "extra-wall"
     return {"half_x": court.half_x, "half_y": court.half_y, "extra_wall": wall if sim_has_wall else None,
             "removed_wall": wall if context.removed_wall else None}
@@ -137,6 +135,6 @@ def eval_setup(config: RunConfig, name: str | None, side: str = "right"
         config = as_named_robot(config)
     start = None
     if context.wall_reaction:
-        start = wall_reaction_start(_extra_wall_layout(config), side)
+        start = wall_reaction_start(_court_layout(config), side)
         config = config.replace("sim", start_pose=start).replace("task", reset_mode="teleport")
     return config, context, start

@@ -130,7 +130,7 @@ class Context:
     # The court's walls this many metres farther out on every side, while random starts stay inside the location's
     # own court: the same starts with no wall within reach for tens of seconds of walking. Why: a blind robot cannot
     # see the walls, and most falls of its faster gaits happen there; evaluating the same policy with the walls
-    # away tells how much of its falling is the gait's own and how much the walls' (docs/learning.md, session 31).
+    # away tells how much of its falling is the gait's own and how much the walls'.
     walls_away: float = 0.0
 
 

@@ -48,8 +48,8 @@ class DMPOConfig:
     # at terminal ones (the batch's discount is 0 there). Why it can matter: a terminal o' of a legged robot is a
     # fall, and the critic is never fitted at a fallen state (no action is taken there), so the E-step's scores
     # there are whatever the network extrapolates, and the M-step still pulls the policy's shared weights toward
-    # them. With the n-step return every episode's last n transitions end in its terminal state: in a run whose
-    # early episodes last a few seconds that is a fifth of each batch.
+    # them. With the n-step return every episode's last n transitions end in its terminal state: n / (episode
+    # length) of the replay, large while episodes last a few seconds (the `terminal_fraction` metric shows it).
     improve_at_terminal: bool = True
 
     # --- how the learner runs (not the algorithm: the same updates either way) ------------------------------------
