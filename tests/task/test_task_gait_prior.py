@@ -11,7 +11,7 @@ import pytest
 
 import wildwalk  # noqa: F401  (registers the env)
 from wildwalk.errors import ConfigError
-from wildwalk.robot.joint_limits import JOINT_LOWER, JOINT_UPPER, WALK_READY
+from wildwalk.robot.joint_limits import JOINT_LOWER, JOINT_NAMES, JOINT_UPPER, WALK_READY
 from wildwalk.robot.symmetry import mirror_joints
 from wildwalk.task.actions import SafeActionPipeline
 from wildwalk.task.config import TaskConfig
@@ -36,6 +36,20 @@ def test_half_a_cycle_later_is_the_mirror_image(phase):
         here = stepping_offsets(phase, 0.25, 0.06, 1.3, swing)
         there = stepping_offsets(phase + math.pi, 0.25, 0.06, 1.3, swing)
         assert np.allclose(mirror_joints(here), there, atol=1e-12)
+    # A curve's mirror image is the opposite curve: true only because the env draws the side at random.
+    left = stepping_offsets(phase, 0.25, 0.06, 1.3, 0.12, turn=0.1)
+    right_later = stepping_offsets(phase + math.pi, 0.25, 0.06, 1.3, 0.12, turn=-0.1)
+    assert np.allclose(mirror_joints(left), right_later, atol=1e-12)
+
+
+def test_the_curve_twists_each_stance_hip_while_its_foot_is_planted():
+    yaw_l, yaw_r = JOINT_NAMES.index("l_hip_yaw"), JOINT_NAMES.index("r_hip_yaw")
+    turning = [stepping_offsets(p, 0.25, 0.06, turn=0.1) - stepping_offsets(p, 0.25, 0.06) for p in (0.0, math.pi)]
+    # over φ ∈ (0, π) the right foot is up and the left hip yaw grows from −turn to +turn (the body turns left about
+    # the planted left foot); over (π, 2π) the right hip yaw does the same on the right foot
+    assert turning[0][yaw_l] == pytest.approx(-0.1) and turning[1][yaw_l] == pytest.approx(0.1)
+    assert turning[0][yaw_r] == pytest.approx(0.1) and turning[1][yaw_r] == pytest.approx(-0.1)
+    assert np.count_nonzero(turning[0]) == 2  # nothing but the two hip yaws
 
 
 def test_the_stride_swings_the_legs_opposite_ways_a_quarter_period_after_the_lift():
@@ -55,6 +69,10 @@ def test_a_rhythm_without_a_clock_is_refused_by_name():
         TaskConfig(clock_period_s=0.6, gait_sway=-0.1)
     with pytest.raises(ConfigError, match="gait_swing"):
         TaskConfig(gait_swing=0.1)
+    with pytest.raises(ConfigError, match="gait_turn"):
+        TaskConfig(gait_turn=0.1)
+    with pytest.raises(ConfigError, match="gait_turn"):
+        TaskConfig(clock_period_s=0.6, gait_turn=-0.1)
     TaskConfig(clock_period_s=0.6, gait_lift=0.25, gait_sway=0.06)  # with one: fine
 
 
@@ -116,3 +134,32 @@ def test_with_a_stride_the_rhythm_walks_forward_on_the_mujoco_robot():
     in_place, fell_in_place = _forward_metres(TaskConfig(**rhythm), 200)
     assert not fell and not fell_in_place  # 10 s, no policy
     assert walked > in_place + 0.25, (walked, in_place)  # measured 0.87 m against 0.23 m in 10 s
+
+
+def _yaw_rates_of_episodes(config: TaskConfig, episodes: int, steps: int, seed: int = 0):
+    """(drawn side, yaw rate in rad/s, fell) per zero-action episode (PRIVILEGED ground-truth yaw, test only)."""
+    env = gymnasium.make("wildwalk/OP3Court-v0", agent="blind", seed=seed, reset_mode="teleport", config=config)
+    out = []
+    for k in range(episodes):
+        _, info = env.reset(seed=seed if k == 0 else None)
+        side, yaws, fell = env.unwrapped._gait_turn, [info["eval"]["yaw"]], False
+        for _ in range(steps):
+            _, _, terminated, truncated, info = env.step(np.zeros(20, np.float32))
+            yaws.append(info["eval"]["yaw"])
+            fell |= terminated
+            if terminated or truncated:
+                break
+        out.append((side, float(np.unwrap(yaws)[-1] - yaws[0]) / (0.05 * (len(yaws) - 1)), fell))
+    env.close()
+    return out
+
+
+def test_with_a_curve_the_rhythm_circles_to_the_side_drawn_each_episode():
+    rhythm = dict(clock_period_s=0.6, gait_lift=0.25, gait_sway=0.06, gait_swing=0.12, reset_mode="teleport")
+    curved = _yaw_rates_of_episodes(TaskConfig(**rhythm, gait_turn=0.1), episodes=6, steps=120)
+    assert {np.sign(side) for side, _, _ in curved} == {-1.0, 1.0}, curved  # both sides drawn in 6 episodes
+    for side, rate, fell in curved:
+        assert not fell
+        assert np.sign(rate) == np.sign(side) and abs(rate) > 0.25, curved  # measured ≈ 0.43 rad/s at 0.1
+    (_, straight, fell), = _yaw_rates_of_episodes(TaskConfig(**rhythm), episodes=1, steps=120)
+    assert not fell and abs(straight) < 0.1  # without it the stride walks straight (≈ 0.01–0.04 rad/s)

@@ -82,6 +82,10 @@ class TaskConfig:
     gait_sway: float = 0.0
     gait_ankle_sway: float = 1.0
     gait_swing: float = 0.0
+    # > 0 bends the rhythm's walk into a curve: the hip yaws twist by this (radians, the stance hip while its foot
+    # is planted) each cycle, to a side drawn at random each episode, so that a blind robot circles clear of walls
+    # it cannot see (wildwalk.task.gait_prior). Needs the clock; 0 (off) is the paper's actions.
+    gait_turn: float = 0.0
 
     # --- resets ---
     reset_mode: str = "standup"  # "standup": reset-free, get up where it fell; "teleport": simulator reset
@@ -133,9 +137,9 @@ class TaskConfig:
             positive(name)
         for name in ("w_velocity", "w_upright", "w_turning", "fall_penalty", "inter_episode_pause_s",
                      "battery_change_s", "clock_period_s", "w_tilt_rate", "w_step", "gait_lift", "gait_sway",
-                     "gait_ankle_sway", "gait_swing"):
+                     "gait_ankle_sway", "gait_swing", "gait_turn"):
             non_negative(name)
-        rhythm = next((n for n in ("gait_lift", "gait_sway", "gait_swing") if getattr(self, n) > 0), None)
+        rhythm = next((n for n in ("gait_lift", "gait_sway", "gait_swing", "gait_turn") if getattr(self, n) > 0), None)
         if rhythm is not None and self.clock_period_s == 0:
             raise ConfigError(rhythm, getattr(self, rhythm),
                               "0 without the gait clock (set clock_period_s > 0 for a stepping rhythm)")

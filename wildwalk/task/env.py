@@ -156,6 +156,7 @@ class OP3CourtEnv(gymnasium.Env):
         self._frame: SensorFrame | None = None
         self._last_command = np.array(WALK_READY)
         self._steps = 0
+        self._gait_turn = 0.0  # the rhythm's signed curve this episode (config.gait_turn, side drawn at reset)
         self._needs_fresh_start = True
         self._last_terminated = False
         self._frozen_count = 0
@@ -183,6 +184,8 @@ class OP3CourtEnv(gymnasium.Env):
         self.clock.observe(frame.time)
 
         self._steps = 0
+        if self.config.gait_turn > 0:  # drawn only when on, so the env's random stream is unchanged without it
+            self._gait_turn = self.config.gait_turn * (1.0 if self.np_random.random() < 0.5 else -1.0)
         self._last_terminated = False
         self._frozen_count = 0
         clean = _sanitised(frame)
@@ -336,10 +339,11 @@ class OP3CourtEnv(gymnasium.Env):
         """The stepping rhythm's offsets for the command of this step (None without one): at the phase the
         observation the policy just saw carries, so the policy knows where in the cycle its action lands."""
         cfg = self.config
-        if cfg.gait_lift == 0 and cfg.gait_sway == 0 and cfg.gait_swing == 0:
+        if cfg.gait_lift == 0 and cfg.gait_sway == 0 and cfg.gait_swing == 0 and cfg.gait_turn == 0:
             return None
         phase = clock_phase(self._steps, self.robot.control_dt, cfg.clock_period_s)
-        return stepping_offsets(phase, cfg.gait_lift, cfg.gait_sway, cfg.gait_ankle_sway, cfg.gait_swing)
+        return stepping_offsets(phase, cfg.gait_lift, cfg.gait_sway, cfg.gait_ankle_sway, cfg.gait_swing,
+                                self._gait_turn)
 
     def _observation(self, frame: SensorFrame, clock: np.ndarray | None) -> dict[str, np.ndarray]:
         obs = {"proprio": self._history.vector()}

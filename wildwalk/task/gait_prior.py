@@ -30,13 +30,23 @@ from wildwalk.robot.motions import lifted, shifted
 
 _HIP_PITCHES = [JOINT_NAMES.index(n) for n in ("l_hip_pitch", "r_hip_pitch")]
 _ANKLE_PITCHES = [JOINT_NAMES.index(n) for n in ("l_ank_pitch", "r_ank_pitch")]
+_L_HIP_YAW, _R_HIP_YAW = JOINT_NAMES.index("l_hip_yaw"), JOINT_NAMES.index("r_hip_yaw")
 
 
-def stepping_offsets(phase: float, lift: float, sway: float, ankle_sway: float = 1.0, swing: float = 0.0) -> np.ndarray:
+def stepping_offsets(phase: float, lift: float, sway: float, ankle_sway: float = 1.0, swing: float = 0.0,
+                     turn: float = 0.0) -> np.ndarray:
     """The generator's joint offsets (radians, actuator order) at clock phase ``phase`` (radians). ``swing`` > 0
     adds a stride: both hip pitches by −swing · cos φ and both ankle pitches by the opposite, which (the legs'
     pitch axes being mirror images) swings one leg forward and the other back, a quarter period after the lift,
-    so the lifted foot lands ahead; the ankles keep the soles level."""
+    so the lifted foot lands ahead; the ankles keep the soles level.
+
+    ``turn`` ≠ 0 makes the rhythm walk a curve (> 0 to the left): the left hip yaw by −turn · cos φ, the right by
+    +turn · cos φ. Each stance hip then twists while its foot is planted (the left one over φ ∈ (0, π), when the
+    right foot is up) and untwists in the air, the scripted turning step's motion (motions.turn_step) spread over
+    the cycle. Why: a blind robot walking straight meets a wall of a 4 × 4 m court within seconds, and the
+    teleport-trained walker keeps off them by circling (about 0.65 m radius); a curve in the rhythm gives a
+    reset-free learner that circle from its first steps. Half a period later the offsets are the mirror image of
+    those of the opposite turn, so mirrored transitions stay true when the turn's side is drawn at random."""
     s = float(np.sin(phase))
     out = shifted(np.zeros(NUM_JOINTS), sway * s, ankle_sway)
     out = lifted(out, "right", lift * max(0.0, s))
@@ -45,4 +55,8 @@ def stepping_offsets(phase: float, lift: float, sway: float, ankle_sway: float =
         c = swing * float(np.cos(phase))
         out[_HIP_PITCHES] -= c
         out[_ANKLE_PITCHES] += c
+    if turn:
+        t = turn * float(np.cos(phase))
+        out[_L_HIP_YAW] -= t
+        out[_R_HIP_YAW] += t
     return out
