@@ -85,7 +85,7 @@ class TaskConfig:
     # > 0 bends the rhythm's walk into a curve: the hip yaws twist by this (radians, the stance hip while its foot
     # is planted) each cycle, to a side drawn at random each episode, so that a blind robot circles clear of walls
     # it cannot see (wildwalk.task.gait_prior). Needs the clock; 0 (off) is the paper's actions.
-    gait_turn: float = 0.0
+    gait_turn: float = 0.0  # radians of stance hip-yaw twist per cycle (0.1: about 0.43 rad/s with zero actions)
 
     # --- resets ---
     reset_mode: str = "standup"  # "standup": reset-free, get up where it fell; "teleport": simulator reset
