@@ -19,6 +19,11 @@ RESET_MODES = ("standup", "teleport")
 RESET_TURNS = ("random", "none")
 
 
+# The settings that each put a stepping rhythm under the actions (any > 0: there is one; gait_ankle_sway only scales
+# the sway). One list, so the check that refuses a rhythm without a clock and the env's "is there one" cannot differ.
+RHYTHM_FIELDS = ("gait_lift", "gait_sway", "gait_swing", "gait_turn")
+
+
 @dataclasses.dataclass(frozen=True)
 class TaskConfig:
     """Defaults for the OP3 court task. Units: seconds, radians, metres, m/s.
@@ -111,6 +116,10 @@ class TaskConfig:
     # --- robustness ---
     frozen_sensor_frames: int = 20  # identical frames in a row (1 s) means the sensor stream is frozen
 
+    @property
+    def has_rhythm(self) -> bool:
+        return any(getattr(self, n) > 0 for n in RHYTHM_FIELDS)
+
     def __post_init__(self) -> None:
         def positive(name: str) -> None:
             v = getattr(self, name)
@@ -139,7 +148,7 @@ class TaskConfig:
                      "battery_change_s", "clock_period_s", "w_tilt_rate", "w_step", "gait_lift", "gait_sway",
                      "gait_ankle_sway", "gait_swing", "gait_turn"):
             non_negative(name)
-        rhythm = next((n for n in ("gait_lift", "gait_sway", "gait_swing", "gait_turn") if getattr(self, n) > 0), None)
+        rhythm = next((n for n in RHYTHM_FIELDS if getattr(self, n) > 0), None)
         if rhythm is not None and self.clock_period_s == 0:
             raise ConfigError(rhythm, getattr(self, rhythm),
                               "0 without the gait clock (set clock_period_s > 0 for a stepping rhythm)")

@@ -339,7 +339,7 @@ class OP3CourtEnv(gymnasium.Env):
         """The stepping rhythm's offsets for the command of this step (None without one): at the phase the
         observation the policy just saw carries, so the policy knows where in the cycle its action lands."""
         cfg = self.config
-        if cfg.gait_lift == 0 and cfg.gait_sway == 0 and cfg.gait_swing == 0 and cfg.gait_turn == 0:
+        if not cfg.has_rhythm:
             return None
         phase = clock_phase(self._steps, self.robot.control_dt, cfg.clock_period_s)
         return stepping_offsets(phase, cfg.gait_lift, cfg.gait_sway, cfg.gait_ankle_sway, cfg.gait_swing,
