@@ -418,7 +418,10 @@ def _preset_note(presets: dict[str, dict] | None, section: str, name: str) -> st
     by_value: dict[str, list[str]] = {}
     for preset, sections in (presets or {}).items():
         if name in sections.get(section, {}):
-            by_value.setdefault(repr(sections[section][name]), []).append(preset)
+            value = sections[section][name]
+            # a list of strings is what the flag takes comma-joined (e.g. the reach ramp): show it that way
+            shown = ",".join(value) if isinstance(value, list) and all(isinstance(v, str) for v in value) else repr(value)
+            by_value.setdefault(shown, []).append(preset)
     return "".join(f"; preset {', '.join(names)}: {value}" for value, names in by_value.items())
 
 

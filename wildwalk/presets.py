@@ -17,7 +17,10 @@ seeds each (docs/learning.md, sessions 4–10):
 - two actors (two robot draws) and a checkpoint every 10k env steps, all kept, so the best policy can be picked by
   ``wildwalk eval`` afterwards (the checkpoints of one run swing between faster-and-falling and slower).
 
-Measured as ``experiments/blind_reset_free_mirror.json`` and ``experiments/vision_reset_free.json`` (those files
+The blind agent adds the sensor-only and open-loop aids of ``_BLIND`` below (five seeds, sessions 24-34).
+
+Measured as ``experiments/blind_reset_free_mirror.json`` (pose), ``experiments/blind_reset_free_aboutface.json``
+(blind) and ``experiments/vision_reset_free.json`` (those files
 stay as the records of the runs that used them; these presets are what new runs get and may move on).
 
 A preset is plain data in the sections of :class:`wildwalk.config.RunConfig`; ``--config FILE`` replaces it
@@ -43,6 +46,19 @@ _RESET_FREE = {
              "max_reward_speed": 0.25, "stance_gates_upright": True, "clock_period_s": 0.6, "w_tilt_rate": 0.05},
 }
 
+# What the blind agent adds (measured on five seeds, docs/learning.md sessions 24-34; best steady checkpoint within
+# 150k reset-free env steps: median 0.157 m/s against the shared recipe's 0.068): an action range that grows from
+# ±0.5 of each joint's reach about walk-ready to the whole range at 90k (APRL), a pessimistic pair of critics, the
+# acting noise faded out as the torso tilts from 9° to 15°, a stepping rhythm with a stride under the actions (zero
+# actions walk), and an about-face (150-180°) after each get-up so that the robot restarts walking away from the
+# wall it fell at. All of it is sensor-only or open-loop: the same code runs on the real OP3. Not yet measured on
+# the pose and vision agents, which keep the shared recipe.
+_BLIND = {
+    "train": {"action_reach_ramp": ["0.5@30000", "0.625@50000", "0.75@70000", "0.875@90000"]},
+    "dmpo": {"num_critics": 2, "noise_fade_from_deg": 9.0, "noise_fade_to_deg": 15.0},
+    "task": {"turn_min_deg": 150.0, "gait_lift": 0.25, "gait_sway": 0.06, "gait_swing": 0.12},
+}
+
 # What the vision agent changes: DrQ shifts of 4 px, the encoder's space-to-depth stem at 4× (every pixel kept,
 # the convolutions on 16× fewer positions) and the ratio its learner affords on two CPU cores.
 _VISION = {
@@ -59,7 +75,7 @@ def _merged(base: dict, extra: dict) -> dict:
 
 
 PRESETS: dict[str, dict[str, dict]] = {
-    "blind": _merged(_RESET_FREE, {"train": {"agent": "blind"}}),
+    "blind": _merged(_RESET_FREE, _merged(_BLIND, {"train": {"agent": "blind"}})),
     "pose": _merged(_RESET_FREE, {"train": {"agent": "pose"}}),
     "vision": _merged(_RESET_FREE, _merged(_VISION, {"train": {"agent": "vision"}})),
 }

@@ -126,6 +126,10 @@ def test_an_op3_run_without_config_starts_from_its_agents_reset_free_preset(agen
         paper.dmpo.init_policy_std, paper.dmpo.epsilon_mean)
     assert config.dmpo.mirror_probability == 0.5 and config.train.checkpoint_every_steps == 10_000
     assert (config.dmpo.image_shift > 0) == (agent == "vision")
+    # the blind agent restarts walking away from the wall it fell at, on a rhythm that walks with zero actions
+    blind = agent == "blind"
+    assert (config.task.turn_min_deg >= 150, config.task.gait_swing > 0, config.dmpo.num_critics == 2,
+            bool(config.train.action_reach_ramp)) == (blind,) * 4
     changed = _resolve("--agent", agent, "--sgd-per-env-step", "2", "--init-policy-std", "0.15")
     assert (changed.replay.sgd_per_env_step, changed.dmpo.init_policy_std) == (2.0, 0.15)
     assert changed.task == config.task
