@@ -17,7 +17,10 @@ TINY_RUN = ["--agent", "blind", "--steps", "200", "--actors", "2", "--runner", "
             "--eval-every-steps", "40", "--task-max-episode-steps", "40", "--log-every-s", "1",
             # one checkpoint, at exit, however slow the machine: checkpoints by time (every 300 s by default) fall
             # where the load puts them, and the tests name the run's one checkpoint
-            "--checkpoint-interval-s", "1e9"]
+            "--checkpoint-interval-s", "1e9",
+            # the acting noise whole whatever the torso's tilt (the blind preset fades it): the noise tests compare
+            # its size across scales, which a fade would tie to each trajectory's tilt
+            "--noise-fade-from-deg", "0", "--noise-fade-to-deg", "0"]
 
 
 @pytest.fixture(scope="session")
