@@ -26,6 +26,7 @@ from pathlib import Path
 
 import numpy as np
 
+from wildwalk.eval.metrics import training_episode_truths
 from wildwalk.eval.selection import MAX_FALLS_PER_MIN, NOMINAL, cached_rows
 
 TURN_BINS = (0.0, 0.1, 0.2, 0.3, 0.45, float("inf"))  # rad/s
@@ -56,23 +57,10 @@ def circling_table(runs: list[Path], episodes: int, seed: int, from_steps: int) 
     return out
 
 
-def _training_episodes(run: Path, from_steps: int):
-    """(steps, wall share, paid speed, true speed) of each simulated training episode from ``from_steps`` on."""
-    for path in sorted((run / "episodes").glob("*.npz")):
-        with np.load(path) as data:
-            info = json.loads(bytes(data["info"]).decode())
-        means = info.get("step_info_mean") or {}
-        if info.get("eval") or info.get("invalid") or "eval.wall_contact" not in means:
-            continue  # evaluation or invalid episodes, or a real robot's (no ground truth)
-        if info.get("policy_version", 0) < from_steps:
-            continue
-        yield (info["final_info"]["steps"], means["eval.wall_contact"], means["reward_terms.velocity"],
-               means["eval.forward_speed"])
-
-
 def wall_pay_table(runs: list[Path], from_steps: int) -> list[dict]:
     """Training episodes grouped by their share of steps at a wall: paid against true speed (step-weighted)."""
-    eps = np.asarray([e for run in runs for e in _training_episodes(run, from_steps)], float).reshape(-1, 4)
+    eps = np.asarray([(e.steps, e.wall_share, e.paid_speed, e.true_speed) for run in runs
+                      for e in training_episode_truths(run) if e.policy_version >= from_steps], float).reshape(-1, 4)
     out = []
     for label, lo, hi in WALL_BINS:
         group = eps[(eps[:, 1] >= lo) & (eps[:, 1] < hi)]

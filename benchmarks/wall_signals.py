@@ -33,7 +33,7 @@ from pathlib import Path
 import numpy as np
 
 from wildwalk.eval.curves import smooth
-from wildwalk.eval.metrics import read_trajectories
+from wildwalk.eval.metrics import read_trajectories, training_episode_truths
 from wildwalk.robot.base import JOINT_NAMES
 from wildwalk.task.history import newest_entries
 
@@ -131,15 +131,8 @@ def analyse(episodes) -> dict:
 
 def training_phases(run_dir: Path, span: int) -> list[dict]:
     """The run's training episodes grouped by the policy version (SGD steps ≈ env steps at ratio 1) in ``span``s."""
-    rows = []
-    for path in sorted((run_dir / "episodes").glob("*.npz")):
-        with np.load(path) as data:
-            info = json.loads(bytes(data["info"]).decode())
-        means = info.get("step_info_mean") or {}
-        if info.get("eval") or info.get("invalid") or "eval.wall_contact" not in means:
-            continue
-        rows.append((info["policy_version"], info["final_info"]["steps"], means["eval.wall_contact"] > 0,
-                     means["reward_terms.velocity"], means["eval.forward_speed"], bool(info["terminated"])))
+    rows = [(e.policy_version, e.steps, e.wall_share > 0, e.paid_speed, e.true_speed, e.terminated)
+            for e in training_episode_truths(run_dir)]
     if not rows:
         raise SystemExit(f"{run_dir}/episodes holds no simulated training episode")
     r = np.asarray(rows, dtype=float)

@@ -24,7 +24,8 @@ def _row(steps, turn, speed, falls_per_min, wall_share, falls, at_wall):
 
 
 def _episode(path, version, steps, wall, paid, true, eval_=False):
-    info = {"eval": eval_, "invalid": False, "policy_version": version, "final_info": {"steps": steps},
+    info = {"eval": eval_, "invalid": False, "terminated": False, "policy_version": version,
+            "final_info": {"steps": steps},
             "step_info_mean": {"eval.wall_contact": wall, "reward_terms.velocity": paid, "eval.forward_speed": true}}
     np.savez(path, info=np.frombuffer(json.dumps(info).encode(), np.uint8))
 

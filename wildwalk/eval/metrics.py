@@ -194,3 +194,34 @@ def add_trajectories(summary: dict[str, Any], env, config, start, side: str, pat
             "env_steps": summary.get("env_steps")}
     write_trajectories(path, meta, trajectories)
     summary["trajectories"] = path.name
+
+
+@dataclasses.dataclass(frozen=True)
+class TrainingEpisodeTruth:
+    """A simulated training episode's ground truth beside what training was paid, from its stored info (the
+    simulator's per-step means are kept there; a real robot's episodes have none)."""
+
+    policy_version: int
+    steps: int
+    wall_share: float  # share of its steps touching a wall
+    paid_speed: float  # the reward's velocity term, m/s (the no-slip estimate, gated and clipped)
+    true_speed: float  # the simulator's forward speed, m/s
+    terminated: bool
+
+
+def training_episode_truths(run_dir) -> list[TrainingEpisodeTruth]:
+    """Every simulated training episode of ``run_dir/episodes`` (evaluation and invalid episodes left out)."""
+    import json
+    from pathlib import Path
+
+    out = []
+    for path in sorted((Path(run_dir) / "episodes").glob("*.npz")):
+        with np.load(path) as data:
+            info = json.loads(bytes(data["info"]).decode())
+        means = info.get("step_info_mean") or {}
+        if info.get("eval") or info.get("invalid") or "eval.wall_contact" not in means:
+            continue
+        out.append(TrainingEpisodeTruth(int(info["policy_version"]), int(info["final_info"]["steps"]),
+                                        float(means["eval.wall_contact"]), float(means["reward_terms.velocity"]),
+                                        float(means["eval.forward_speed"]), bool(info["terminated"])))
+    return out
