@@ -17,7 +17,7 @@ seeds each (docs/learning.md, sessions 4–10):
 - two actors (two robot draws) and a checkpoint every 10k env steps, all kept, so the best policy can be picked by
   ``wildwalk eval`` afterwards (the checkpoints of one run swing between faster-and-falling and slower).
 
-The blind agent adds the sensor-only and open-loop aids of ``_BLIND`` below (five seeds, sessions 24-34).
+The blind agent adds the sensor-only and open-loop aids of ``_BLIND`` below.
 
 Measured as ``experiments/blind_reset_free_mirror.json`` (pose), ``experiments/blind_reset_free_aboutface.json``
 (blind) and ``experiments/vision_reset_free.json`` (those files
@@ -46,8 +46,7 @@ _RESET_FREE = {
              "max_reward_speed": 0.25, "stance_gates_upright": True, "clock_period_s": 0.6, "w_tilt_rate": 0.05},
 }
 
-# What the blind agent adds (measured on five seeds, docs/learning.md sessions 24-34; best steady checkpoint within
-# 150k reset-free env steps: median 0.157 m/s against the shared recipe's 0.068): an action range that grows from
+# What the blind agent adds (the measurements behind it: docs/learning.md): an action range that grows from
 # ±0.5 of each joint's reach about walk-ready to the whole range at 90k (APRL), a pessimistic pair of critics, the
 # acting noise faded out as the torso tilts from 9° to 15°, a stepping rhythm with a stride under the actions (zero
 # actions walk), and an about-face (150-180°) after each get-up so that the robot restarts walking away from the
