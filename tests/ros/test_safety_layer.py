@@ -89,8 +89,38 @@ def test_the_rate_bound_follows_the_runs_action_filter():
     assert SafetyLayer(initial_pose=WALK_READY).filter(command, UPRIGHT).clipped  # the default α 0.64 would clamp
 
 
+def test_a_stepping_rhythms_commands_pass_unclamped():
+    """The rhythm is added before the task's filter, so its commands may step past the plain rate bound; the
+    layer built for the run's task allows exactly that, and without the allowance it would clamp some."""
+    from wildwalk.presets import preset
+    from wildwalk.task.gait_prior import stepping_offsets
+
+    task = TaskConfig(**preset("blind")["task"])
+    assert task.has_rhythm
+
+    def clamped(config: SafetyConfig) -> int:
+        rng = np.random.default_rng(0)
+        pipeline = SafeActionPipeline(JOINT_LOWER, JOINT_UPPER, WALK_READY, task.action_filter)
+        pipeline.reset(WALK_READY)
+        layer = SafetyLayer(config, initial_pose=WALK_READY)
+        count = 0
+        for i in range(3000):
+            phase = 2 * math.pi * i * 0.05 / task.clock_period_s
+            offset = stepping_offsets(phase, task.gait_lift, task.gait_sway, task.gait_ankle_sway, task.gait_swing)
+            command = pipeline(rng.choice([-1.0, 1.0], 20) * rng.uniform(0.5, 1.0, 20), offset)
+            sent = layer.filter(command, UPRIGHT)
+            assert sent.held is None
+            count += sent.clipped
+        return count
+
+    assert clamped(SafetyConfig.for_task(task)) == 0
+    assert clamped(SafetyConfig(action_filter=task.action_filter)) > 0
+
+
 def test_config_is_validated():
     with pytest.raises(ConfigError, match="action_filter"):
         SafetyConfig(action_filter=1.0)
+    with pytest.raises(ConfigError, match="target_overreach"):
+        SafetyConfig(target_overreach=(0.1, 0.2))
     with pytest.raises(ConfigError, match="max_inclination"):
         SafetyConfig(max_inclination=0.0)

@@ -15,7 +15,7 @@ from wildwalk.robot.joint_limits import JOINT_LOWER, JOINT_NAMES, JOINT_UPPER, W
 from wildwalk.robot.symmetry import mirror_joints
 from wildwalk.task.actions import SafeActionPipeline
 from wildwalk.task.config import TaskConfig
-from wildwalk.task.gait_prior import stepping_offsets
+from wildwalk.task.gait_prior import offset_bound, stepping_offsets
 
 
 def test_off_is_zero_and_each_half_cycle_lifts_one_leg():
@@ -60,6 +60,15 @@ def test_the_stride_swings_the_legs_opposite_ways_a_quarter_period_after_the_lif
     # the same actuator offset on mirror-image axes: in the left leg's own sense it is the opposite of the right's
     assert mirror_joints(stride)[10] == pytest.approx(-stride[10])
     assert np.count_nonzero(stride) == 4  # hips and ankles in pitch only
+
+
+@pytest.mark.parametrize("rhythm", [(0.25, 0.06, 1.0, 0.12, 0.0), (0.2, -0.08, 0.5, 0.15, 0.1), (0.3, 0.0, 1.0, 0.0, -0.2)])
+def test_the_offset_bound_holds_at_every_phase_and_is_zero_without_a_rhythm(rhythm):
+    bound = offset_bound(*rhythm)
+    sampled = np.max([np.abs(stepping_offsets(p, *rhythm)) for p in np.linspace(0, 2 * math.pi, 721)], axis=0)
+    assert np.all(bound >= sampled - 1e-12)
+    assert np.all(bound <= sampled + abs(rhythm[3]) + abs(rhythm[4]) + 1e-12)  # loose by at most the cos part
+    np.testing.assert_array_equal(offset_bound(0.0, 0.0), np.zeros_like(bound))
 
 
 def test_a_rhythm_without_a_clock_is_refused_by_name():

@@ -10,7 +10,8 @@ have produced, so sim and real see the same task behaviour:
 - **the action filter's rate bound**: the task's filter u_t = α u_{t−1} + (1 − α) a_t with a_t inside the range
   moves a joint by at most (1 − α)·(upper − lower) per control tick, so this layer clamps any bigger step to that
   bound (α = ``TaskConfig.action_filter``, shared, not copied) — a command that bypassed the filter cannot jerk
-  a servo;
+  a servo. A stepping rhythm under the actions (:mod:`wildwalk.task.gait_prior`) is added before the filter and
+  may carry a_t past the range by its amplitude b, so with one the bound is (1 − α)·(upper − lower + b);
 - **inclination stop**: beyond ``max_inclination`` (tilt from vertical, from the shared IMU filter's estimate) the
   robot is falling or down; commands are replaced by the last safe pose so the policy cannot flail on the floor;
 - **orientation faults**: no orientation, a non-finite one or one that is not a unit quaternion (a NaN or zeroed IMU
@@ -39,6 +40,7 @@ from wildwalk.robot.base import NUM_JOINTS
 from wildwalk.robot.joint_limits import JOINT_LOWER, JOINT_UPPER, WALK_READY
 from wildwalk.task.attitude import inclination
 from wildwalk.task.config import TaskConfig
+from wildwalk.task.gait_prior import offset_bound
 
 HOLD_REASONS = ("estop", "stale_sensors", "no_command", "inclination", "bad_orientation", "non_finite")
 # A unit quaternion has norm 1; an IMU estimate this far off it is no estimate (a zeroed or garbled message).
@@ -53,6 +55,9 @@ class SafetyConfig:
     action_filter: float = TaskConfig().action_filter
     rate_margin: float = 1.001
     max_inclination: float = math.radians(70.0)  # past the task's 60° fall threshold: the robot is going down
+    # Per joint, how far past its range the task's targets may reach before the filter (radians; a stepping
+    # rhythm's amplitude, :func:`wildwalk.task.gait_prior.offset_bound`); empty: none (no rhythm).
+    target_overreach: tuple[float, ...] = ()
 
     def __post_init__(self) -> None:
         if not (isinstance(self.action_filter, int | float) and 0 <= self.action_filter < 1):
@@ -61,17 +66,26 @@ class SafetyConfig:
             raise ConfigError("rate_margin", self.rate_margin, "a number >= 1")
         if not (isinstance(self.max_inclination, int | float) and 0 < self.max_inclination <= math.pi):
             raise ConfigError("max_inclination", self.max_inclination, "radians in (0, π]")
+        reach = self.target_overreach
+        if reach and not (len(reach) == NUM_JOINTS and all(isinstance(v, int | float) and math.isfinite(v) and v >= 0
+                                                             for v in reach)):
+            raise ConfigError("target_overreach", reach, f"{NUM_JOINTS} finite numbers >= 0, or none")
 
     @classmethod
     def for_task(cls, task: TaskConfig, **changes: float) -> SafetyConfig:
-        """The layer for a run whose task filters actions with ``task.action_filter`` (pass the run's task config:
-        a rate bound tighter than the task's filter would change what the policy's actions do on hardware)."""
+        """The layer for a run whose task filters actions with ``task.action_filter`` and adds its stepping rhythm,
+        if any, before the filter (pass the run's task config: a rate bound tighter than what the task's pipeline
+        can command would change what the policy's actions do on hardware)."""
+        if task.has_rhythm and "target_overreach" not in changes:
+            bound = offset_bound(task.gait_lift, task.gait_sway, task.gait_ankle_sway, task.gait_swing, task.gait_turn)
+            changes["target_overreach"] = tuple(float(b) for b in bound)
         return cls(action_filter=task.action_filter, **changes)
 
     @property
     def max_step(self) -> np.ndarray:
         """Largest per-tick change of each joint's target the task's filter can produce (radians)."""
-        return (1.0 - self.action_filter) * (JOINT_UPPER - JOINT_LOWER) * self.rate_margin
+        overreach = np.asarray(self.target_overreach) if self.target_overreach else 0.0
+        return (1.0 - self.action_filter) * (JOINT_UPPER - JOINT_LOWER + overreach) * self.rate_margin
 
 
 @dataclasses.dataclass(frozen=True)

@@ -60,3 +60,17 @@ def stepping_offsets(phase: float, lift: float, sway: float, ankle_sway: float =
         out[_L_HIP_YAW] -= t
         out[_R_HIP_YAW] += t
     return out
+
+
+def offset_bound(lift: float, sway: float, ankle_sway: float = 1.0, swing: float = 0.0, turn: float = 0.0
+                 ) -> np.ndarray:
+    """The largest |offset| per joint the rhythm can add at any phase (radians; an upper bound).
+
+    Why: the offsets are added before the action filter, so a command may move a joint by (1 − α)·(range + this)
+    in one tick, and the real robot's safety layer must allow that much or it would clamp commands the simulation
+    sent unchanged (:meth:`wildwalk.robot.safety.SafetyConfig.for_task`). The lift and sway part is linear in
+    sin φ on each half of the cycle, so its largest size is at sin φ = ±1; the stride and curve part (∝ cos φ) is
+    largest at φ = 0; their sum bounds the whole (triangle inequality)."""
+    lift_and_sway = np.maximum(np.abs(stepping_offsets(np.pi / 2, lift, sway, ankle_sway)),
+                               np.abs(stepping_offsets(-np.pi / 2, lift, sway, ankle_sway)))
+    return lift_and_sway + np.abs(stepping_offsets(0.0, 0.0, 0.0, ankle_sway, swing, turn))
