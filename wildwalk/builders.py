@@ -175,6 +175,16 @@ def build_policy(config: RunConfig, env: gymnasium.Env, version: int, params: An
     return DMPOPolicy.from_networks(networks or build_networks(config, env), version, params)
 
 
+def build_acting_policy(config: RunConfig, env: gymnasium.Env, version: int, params: Any,
+                        env_steps: Callable[[], int], networks=None):
+    """:func:`build_policy` with the run's growing action reach (``train.action_reach_ramp``) applied at the
+    learner's env-step count ``env_steps()`` — what every actor acts with, in-process or remote."""
+    from wildwalk.training.action_reach import limit_reach
+
+    policy = build_policy(config, env, version, params, networks)
+    return limit_reach(policy, action_reach_stages(config.train.action_reach_ramp), env_steps)
+
+
 def acting_reference(networks) -> Any:
     """The shapes of the acting parameters ({"encoder", "policy"}) of ``networks``, computed without allocating or
     initialising anything (``jax.eval_shape``): what a loaded policy's parameters must match."""
@@ -194,14 +204,12 @@ def load_policy(run_dir: str | Path, config: RunConfig, env: gymnasium.Env, chec
     ``checkpoint`` names one file of ``checkpoints/`` instead (the run as it was then).
     Returns (policy, counters {"env_steps", "sgd_steps", ...}, the file it came from). A run with neither file, a
     damaged file, or parameters that do not fit this config's networks is a clear :class:`WildwalkError`."""
-    from wildwalk.training.action_reach import limit_reach
     from wildwalk.training.policy_file import read_latest_policy, restore_like
 
     networks = build_networks(config, env)
     found = read_latest_policy(Path(run_dir), checkpoint)
     params = restore_like(acting_reference(networks), found.params, found.path)
-    policy = build_policy(config, env, found.version, params, networks)
     # with the action reach its actors had then (train.action_reach_ramp): the policy as it was run
     env_steps = int(found.counters.get("env_steps", 0))
-    policy = limit_reach(policy, action_reach_stages(config.train.action_reach_ramp), lambda: env_steps)
+    policy = build_acting_policy(config, env, found.version, params, lambda: env_steps, networks)
     return policy, found.counters, found.path

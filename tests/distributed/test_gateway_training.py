@@ -67,3 +67,34 @@ def test_two_robots_in_two_places_train_one_learner(tmp_path, tls_dir, tokens):
         assert own == sorted(own), own
     events = (run_dir / "robots.jsonl").read_text()
     assert '"robot": "lab-op3"' in events and '"robot": "home-op3"' in events
+
+
+def test_a_gateway_robot_acts_inside_the_growing_action_reach_at_the_learners_count(tmp_path, tls_dir, tokens):
+    """train.action_reach_ramp's clock is the learner's env steps: a remote robot learns it from the learner's
+    replies and acts inside the reach until then (the narrowest reach before the learner has answered), and with
+    the whole range once the learner has passed the schedule."""
+    from wildwalk.replay import EpisodeStore
+
+    reach, until = 0.3, 600
+    run_dir = tmp_path / "run"
+    config = tiny_config(action_reach_ramp=(f"{reach}@{until}",))
+    learner = GatewayLearner(config, run_dir, auth.ServerTLS.load(tls_dir), tokens, port=0)
+    server = threading.Thread(target=learner.run, name="learner")
+    server.start()
+    ca = (tls_dir / auth.CA_CERT).read_bytes()
+    try:
+        client = GatewayClient(learner.address, auth.read_token_file(tmp_path / "lab-op3.token"), ca)
+        link = run_robot(client, tmp_path / "spool", location="lab", seed=0, name="lab-op3", max_episodes=8,
+                         first_weights_timeout_s=60, heartbeat_s=0.2)
+    finally:
+        learner.shutdown()
+        server.join(timeout=60)
+
+    episodes = sorted(EpisodeStore(run_dir / "episodes").load_all(), key=lambda e: e.info["wall_time_start"])
+    assert len(episodes) == 8
+    starts = np.cumsum([0] + [len(e) for e in episodes[:-1]])  # the learner's count as each episode began
+    early = np.concatenate([e.actions for s, e in zip(starts, episodes) if s < until])
+    assert np.abs(early).max() <= reach + 1e-6
+    assert np.isclose(np.abs(early), reach).mean() > 0.05  # the clip is at work, not just a small policy
+    assert np.abs(episodes[-1].actions).max() > reach + 0.1  # the robot heard the learner pass the schedule
+    assert link.learner_env_steps >= until

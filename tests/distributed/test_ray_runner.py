@@ -19,7 +19,8 @@ def test_ray_actors_come_and_go_and_crashed_ones_restart(tmp_path):
     from wildwalk.distributed.ray_runner import RayRunner
 
     run_dir = tmp_path / "run"
-    config = tiny_config(steps=6000, actors=2).replace("replay", actors_wait=True)  # exact ratio in sim
+    # exact ratio in sim; an action reach that grows (its clock: the learner's count, which Ray robots hear back)
+    config = tiny_config(steps=6000, actors=2, action_reach_ramp=("0.3@2000",)).replace("replay", actors_wait=True)
     config = config.replace("train", eval_every_steps=2000, eval_episodes=1)  # the learner core evaluates here too
     runner = RayRunner(config, run_dir, quiet=True, locations=["lab", "home"], poll_s=0.2)
     plan = {"killed": None, "added": None, "removed": False}
@@ -65,3 +66,13 @@ def test_ray_actors_come_and_go_and_crashed_ones_restart(tmp_path):
     assert {r["actor"] for r in evals} == {"eval"} and len({r["env_steps"] // 2000 for r in evals}) >= 3
     assert {r["episode_id"] for r in rows} | {r["episode_id"] for r in evals} == set(on_disk)
     assert sum(r["episode_length"] for r in rows) == summary["env_steps"]
+    # episodes the learner had counted by 2000 began before it got there: inside the reach; the last ones not
+    from wildwalk.replay import EpisodeStore
+
+    counted_at = {r["episode_id"]: r["env_steps"] for r in rows}
+    actions = {e.info["episode_id"]: e.actions for e in EpisodeStore(run_dir / "episodes").load_all()}
+    early = [actions[i] for i, n in counted_at.items() if n <= 2000]
+    late = [actions[i] for i, n in counted_at.items() if n > 5000]
+    assert early and late
+    assert max(abs(a).max() for a in early) <= 0.3 + 1e-6
+    assert max(abs(a).max() for a in late) > 0.4

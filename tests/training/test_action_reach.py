@@ -9,7 +9,7 @@ import pytest
 
 from wildwalk.builders import build_env, load_policy
 from wildwalk.config import RunConfig
-from wildwalk.errors import ConfigError, WildwalkError
+from wildwalk.errors import ConfigError
 from wildwalk.replay import EpisodeStore
 from wildwalk.training.action_reach import ReachLimitedPolicy, limit_reach
 from wildwalk.training.checkpoint import checkpoint_env_steps
@@ -108,13 +108,6 @@ def test_a_checkpoint_is_loaded_with_the_reach_its_actors_had(reach_run):
             assert np.abs(actions).max() > REACH + 0.1 or reach < 1  # the late one acts on the whole range
     finally:
         env.close()
-
-
-def test_runners_whose_actors_do_not_know_the_env_steps_refuse_the_ramp(tmp_path):
-    config = RunConfig().replace("train", agent="blind", action_reach_ramp=("0.5@100",))
-    with pytest.raises(WildwalkError, match="action_reach_ramp"):
-        InlineRunner(config, tmp_path / "run", quiet=True, local_actors=0)
-    assert not (tmp_path / "run").exists()  # refused before the run directory is touched
 
 
 def test_the_learners_action_penalty_uses_the_reach():

@@ -214,6 +214,7 @@ class Uploader:
         self.duplicates = 0
         self.rejected: list[tuple[str, str]] = []  # (episode id, reason)
         self.last_error: GatewayError | None = None
+        self.learner_env_steps = 0  # the learner's env-step count in its last reply
         self._wake = threading.Event()
 
     def wake(self) -> None:
@@ -248,6 +249,7 @@ class Uploader:
         self.backoff.succeeded()
         self.last_error = None
         self.duplicates += int(reply.duplicate)
+        self.learner_env_steps = max(self.learner_env_steps, int(reply.env_steps))
         self.uploaded.append(episode_id)
         self.spool.done(path, episode_id)
         return True

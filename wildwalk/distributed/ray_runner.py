@@ -198,14 +198,19 @@ class RobotService:
 
     def __init__(self, config_json: str, learner, actor_id: str, seed: int, location: str | None):
         from wildwalk.actor import Actor
-        from wildwalk.builders import build_exploration, build_policy, build_training_env
+        import ray
+
+        from wildwalk.builders import build_acting_policy, build_exploration, build_training_env
 
         config = RunConfig.from_json(config_json)
         self.learner = learner
         self.env = build_training_env(config, seed=seed, location=location)
         self.weights = _LearnerWeights(learner)
         version, params = self.weights.get_weights()
-        self.actor = Actor(self.env, build_policy(config, self.env, version, params), self.weights,
+        # the learner's env-step count (the clock of train.action_reach_ramp), from each insert's reply
+        self.learner_env_steps = int(ray.get(learner.status.remote())["env_steps"])
+        policy = build_acting_policy(config, self.env, version, params, lambda: self.learner_env_steps)
+        self.actor = Actor(self.env, policy, self.weights,
                            actor_id=actor_id, seed=seed, location=location,
                            exploration=build_exploration(config))
         self._stop = threading.Event()
@@ -216,7 +221,7 @@ class RobotService:
         import ray
 
         def sink(episode):
-            ray.get(self.learner.insert_episode.remote(episode))
+            self.learner_env_steps = int(ray.get(self.learner.insert_episode.remote(episode)))
             self.episodes += 1
             self.steps += len(episode)
 

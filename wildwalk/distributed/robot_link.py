@@ -21,7 +21,7 @@ from pathlib import Path
 import grpc
 
 from wildwalk.actor import Actor
-from wildwalk.builders import build_exploration, build_policy, build_training_env
+from wildwalk.builders import build_acting_policy, build_exploration, build_training_env
 from wildwalk.config import RunConfig
 from wildwalk.distributed.client import Backoff, GatewayClient, GatewayError, RemoteWeights, Spool, Uploader
 from wildwalk.errors import WildwalkError
@@ -45,6 +45,7 @@ class RobotLink:
         self.finished = 0
         self.state = "starting"
         self.weights: RemoteWeights | None = None
+        self._heartbeat_env_steps = 0
         self._stop = threading.Event()
         self._threads: list[threading.Thread] = []
 
@@ -54,14 +55,22 @@ class RobotLink:
         self.finished += 1
         self.uploader.wake()
 
+    @property
+    def learner_env_steps(self) -> int:
+        """The learner's env-step count as it last said (heartbeat or upload reply): the clock of the run's
+        growing action reach (``train.action_reach_ramp``), which is in the learner's env steps. 0 — the
+        narrowest reach, the safe side — until the learner has answered once."""
+        return max(self._heartbeat_env_steps, self.uploader.learner_env_steps)
+
     def _heartbeats(self) -> None:
         backoff = Backoff(base_s=self.heartbeat_s, cap_s=max(60.0, self.heartbeat_s))
         while not self._stop.is_set():
             try:
-                self.client.heartbeat(timeout=min(10.0, self.heartbeat_s * 2), location=self.location,
-                                      uptime_s=time.time() - self.started, episodes_finished=self.finished,
-                                      spool_episodes=len(self.spool), state=self.state,
-                                      policy_version=self.weights.version if self.weights else -1)
+                reply = self.client.heartbeat(timeout=min(10.0, self.heartbeat_s * 2), location=self.location,
+                                              uptime_s=time.time() - self.started, episodes_finished=self.finished,
+                                              spool_episodes=len(self.spool), state=self.state,
+                                              policy_version=self.weights.version if self.weights else -1)
+                self._heartbeat_env_steps = max(self._heartbeat_env_steps, int(reply.env_steps))
                 backoff.succeeded()
                 wait = self.heartbeat_s
             except Exception as exc:  # noqa: BLE001 — the learner is away: keep acting, try again later
@@ -134,7 +143,7 @@ def run_robot(client: GatewayClient, spool_dir: str | os.PathLike, robot: str = 
     try:
         weights.wait_for_first(first_weights_timeout_s)
         version, params = weights.get_weights()
-        policy = build_policy(config, env, version, params)
+        policy = build_acting_policy(config, env, version, params, lambda: link.learner_env_steps)
         if robot == "ros":  # the same Actor, with hardware's e-stop, stale-sensor and uptime handling around it
             from wildwalk.realtime.actor import RealtimeActor
 

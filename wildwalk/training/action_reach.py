@@ -10,7 +10,10 @@ Why the clip is on the policy's side and not in the env: the actor stores the ac
 holds is what was executed, in the same units at every stage — a transition collected at reach 0.5 means the same
 to the critic when the reach is 1. The learner is told the reach too (its target critic scores each sampled action
 as clipped into the box, and its action penalty holds the samples to it), so the policy is not pushed toward actions
-the critic has never seen executed. On the
+the critic has never seen executed. The schedule's clock is the learner's env-step count: the inline runner's
+actors read it directly, Ray robots and gateway robots (the real OP3s) from the learner's replies to their uploads
+and heartbeats (:func:`wildwalk.builders.build_acting_policy`), so a remote robot acts at most a few seconds of
+episodes behind the stage the learner is at, and at the narrowest reach until the learner has answered. On the
 OP3 court the action space is each joint's safe range about walk-ready (:mod:`wildwalk.task.actions`), so a reach
 of 0.5 commands at most half-way from walk-ready to either end of every joint's range, on hardware as in
 simulation.

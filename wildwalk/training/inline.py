@@ -121,10 +121,6 @@ class InlineRunner:
         if config.train.lockstep and local_actors == 0:  # refused before the run directory is touched
             raise WildwalkError("train.lockstep takes turns with the inline runner's own actor threads; Ray actors "
                                 "and gateway robots never wait for a round: drop the setting or use --runner inline")
-        if config.train.action_reach_ramp and local_actors == 0:
-            raise WildwalkError("train.action_reach_ramp clips the actions of the inline runner's own actor threads "
-                                "(its schedule is in the run's env steps, which Ray actors and gateway robots do not "
-                                "know): drop the setting or use --runner inline")
         self.config = config = prior_data.absolute_paths(config)
         self.paths = RunPaths(Path(run_dir))
         self.resume = resume
