@@ -178,7 +178,8 @@ def build_policy(config: RunConfig, env: gymnasium.Env, version: int, params: An
 def build_acting_policy(config: RunConfig, env: gymnasium.Env, version: int, params: Any,
                         env_steps: Callable[[], int], networks=None):
     """:func:`build_policy` with the run's growing action reach (``train.action_reach_ramp``) applied at the
-    learner's env-step count ``env_steps()`` — what every actor acts with, in-process or remote."""
+    learner's env-step count ``env_steps()``: what Ray and gateway robots act with, and a checkpoint is loaded as
+    (the inline runner wraps its agent's own policy with the same :func:`~wildwalk.training.action_reach.limit_reach`)."""
     from wildwalk.training.action_reach import limit_reach
 
     policy = build_policy(config, env, version, params, networks)
